@@ -1,0 +1,115 @@
+"""Presets: mesh size, energy weights and solver tolerances.
+
+`paper` is the paper's Sec. "Mesh Optimization": lambda_l 64, lambda_c 4, lambda_t 16, lambda_f 4,
+lambda_s 1, lambda_e 2, lambda_b 4 on a 33 x 25 mesh. `default` is ours (see `PRESETS`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+__all__ = ["Config", "make_config", "PRESETS"]
+
+
+@dataclass(frozen=True)
+class Config:
+    """Everything the solver needs besides the per-frame data. Hashable: a static jit argument.
+
+    Attributes:
+        height, width: frame size in pixels.
+        rows, cols: vertices of the uniform source grid.
+        face, smooth, edge, boundary: lambda_f, lambda_s, lambda_e, lambda_b of Eq. total_cost_photo.
+        line, coherence, temporal: lambda_l, lambda_c, lambda_t of Eq. total_cost_video.
+        scale: the weight of the face-scale term (a_k - 1)^2 inside Eq. face_term (paper: 1).
+        face_expand: factor applied to detector boxes to get the face region (paper: 2).
+        region_softness: 0 gives binary membership of a vertex in a face region (the paper's set
+            of vertices); > 0 averages the region over each vertex's dual cell (smoother in time).
+        tol_px: the solve stops when the preconditioned error estimate is below this, in px.
+        max_iters: the most CG iterations per linear solve.
+    """
+
+    height: int
+    width: int
+    rows: int
+    cols: int
+    face: float
+    smooth: float
+    edge: float
+    boundary: float
+    line: float
+    coherence: float
+    temporal: float
+    scale: float = 1.0
+    face_expand: float = 2.0
+    region_softness: float = 1.0
+    tol_px: float = 1e-3
+    max_iters: int = 400
+
+    @property
+    def cell(self) -> tuple[float, float]:
+        """The source grid spacing (hx, hy) in pixels."""
+        return self.width / (self.cols - 1), self.height / (self.rows - 1)
+
+    def replace(self, **changes) -> "Config":
+        return dataclasses.replace(self, **changes)
+
+
+_PAPER = dict(
+    face=4.0, smooth=1.0, edge=2.0, boundary=4.0, line=64.0, coherence=4.0, temporal=16.0,
+    scale=1.0, region_softness=0.0,
+)
+
+# Ours. A denser mesh (about 10 px cells at 640x480) so that faces 60-100 px across span enough
+# vertices; a stronger face term; a boundary term strong enough that the frame border stays on the
+# border (the soft lambda_b = 4 lets corner faces pull it in by px). Tuned on the synthetic
+# ground-truth benchmark (bench/quality.py).
+_DEFAULT = dict(
+    face=16.0, smooth=1.0, edge=2.0, boundary=1024.0, line=64.0, coherence=4.0, temporal=16.0,
+    scale=1.0, region_softness=1.0,
+)
+
+PRESETS = {"paper": _PAPER, "default": _DEFAULT}
+
+
+def _default_mesh(height: int, width: int, preset: str) -> tuple[int, int]:
+    if preset == "paper":
+        return 25, 33
+    # 64 cells across the long side, square cells.
+    long_side = max(height, width)
+    cells = 64
+    h = long_side / cells
+    rows = max(2, int(round(height / h)) + 1)
+    cols = max(2, int(round(width / h)) + 1)
+    return rows, cols
+
+
+def make_config(preset: str = "default", *, height: int, width: int, **overrides) -> Config:
+    """Resolve a preset for a frame size, with single weights or the mesh size overridden.
+
+    Overrides use the `Config` field names: e.g. `make_config("paper", height=480, width=640,
+    face=8.0, rows=49, cols=65)`.
+    """
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; choose one of {sorted(PRESETS)}")
+    if height < 2 or width < 2:
+        raise ValueError(f"frame size must be at least 2x2, got {width}x{height}")
+    values = dict(PRESETS[preset])
+    rows, cols = _default_mesh(height, width, preset)
+    values.update(rows=rows, cols=cols)
+    fields = {f.name for f in dataclasses.fields(Config)} - {"height", "width"}
+    unknown = set(overrides) - fields
+    if unknown:
+        raise ValueError(f"unknown option(s) {sorted(unknown)}; valid: {sorted(fields)}")
+    values.update(overrides)
+    for name in ("face", "smooth", "edge", "boundary", "line", "coherence", "temporal", "scale"):
+        v = float(values[name])
+        if not (math.isfinite(v) and v >= 0):
+            raise ValueError(f"weight {name} must be finite and >= 0, got {values[name]!r}")
+    if values["boundary"] <= 0:
+        raise ValueError("boundary weight must be > 0 (it fixes the mesh in the frame)")
+    if int(values["rows"]) < 2 or int(values["cols"]) < 2:
+        raise ValueError(f"mesh must be at least 2x2, got {values['cols']}x{values['rows']}")
+    values["rows"], values["cols"] = int(values["rows"]), int(values["cols"])
+    return Config(height=int(height), width=int(width), **values)

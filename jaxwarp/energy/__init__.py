@@ -1,0 +1,16 @@
+"""The spatio-temporal mesh energy (Sec. "Spatial Energy Function", "Temporal Consistency")."""
+
+from ._data import Block, FrameData, bucket, frame_data, stack_block, validate_boxes
+from ._lines import bilinear_weights, split_segments
+from ._terms import (
+    boundary_residual,
+    coherence_residual,
+    edge_bending_residual,
+    face_residual,
+    line_residual,
+    residuals,
+    scale_residual,
+    similarity_target,
+    smoothness_residual,
+    temporal_residual,
+)

@@ -1,0 +1,122 @@
+"""The energy assembled as a sparse matrix: min ||A y - b||^2 over y = (X, theta) flattened.
+
+An independent float64 implementation of the same terms as `_terms.py`, written row by row. It is
+the reference the fast solver is checked against (a direct sparse solve) and the input of the
+paper's own method, SciPy's LSMR (bench/solve.py). Needs SciPy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._config import Config
+from ._data import Block
+
+__all__ = ["assemble", "unflatten"]
+
+
+def unflatten(y: np.ndarray, block: Block):
+    """Split a flat solution into X (T, R, C, 2) and theta (T, F, 4)."""
+    T, R, C, _ = block.dstereo.shape
+    F = block.fw.shape[1]
+    n = T * R * C * 2
+    return y[:n].reshape(T, R, C, 2), y[n:].reshape(T, F, 4)
+
+
+def assemble(block: Block, cfg: Config):
+    """Return (A, b) as a scipy.sparse CSR matrix and a vector, float64."""
+    import scipy.sparse as sp
+
+    g = {k: np.asarray(v, dtype=np.float64) for k, v in vars(block).items()}
+    T, R, C, _ = g["dstereo"].shape
+    F = g["fw"].shape[1]
+    nX = T * R * C * 2
+    vid = lambda t, r, c, d: ((t * R + r) * C + c) * 2 + d  # noqa: E731
+    tid = lambda t, k, j: nX + (t * F + k) * 4 + j  # noqa: E731
+    rows, cols, vals, rhs = [], [], [], []
+
+    def row(entries, target=0.0):
+        i = len(rhs)
+        for col, v in entries:
+            rows.append(i)
+            cols.append(col)
+            vals.append(v)
+        rhs.append(target)
+
+    grid = g["grid"]
+    stereo = grid[None] + g["dstereo"]
+    # face term (Eq. face_term): sqrt(fw) (p + X - S(u - ubar) - ubar - t) = 0
+    for t in range(T):
+        for k in range(F):
+            cen = g["fcen"][t, k]
+            for r in range(R):
+                for c in range(C):
+                    w = g["fw"][t, k, r, c]
+                    if w <= 0:
+                        continue
+                    s = math.sqrt(w)
+                    rx, ry = stereo[t, r, c] - cen
+                    px, py = grid[r, c]
+                    # x: X_x - (a rx + b ry + tx) = ubar_x - p_x
+                    row([(vid(t, r, c, 0), s), (tid(t, k, 0), -s * rx), (tid(t, k, 1), -s * ry),
+                         (tid(t, k, 2), -s)], s * (cen[0] - px))
+                    # y: X_y - (-b rx + a ry + ty) = ubar_y - p_y
+                    row([(vid(t, r, c, 1), s), (tid(t, k, 0), -s * ry), (tid(t, k, 1), s * rx),
+                         (tid(t, k, 3), -s)], s * (cen[1] - py))
+            # scale term and the pin of empty slots
+            if g["fscale"][t, k] > 0:
+                row([(tid(t, k, 0), math.sqrt(g["fscale"][t, k]))], math.sqrt(g["fscale"][t, k]))
+            if g["fempty"][t, k] > 0:
+                for j, ident in enumerate((1.0, 0.0, 0.0, 0.0)):
+                    row([(tid(t, k, j), 1.0)], ident)
+            # coherence
+            wc = g["coh"][t, k]
+            if wc > 0:
+                for j, sc in enumerate((math.sqrt(2), math.sqrt(2), 1.0, 1.0)):
+                    s = math.sqrt(wc) * sc
+                    if t == 0:
+                        row([(tid(0, k, j), s)], s * g["prev_theta"][k, j])
+                    else:
+                        row([(tid(t, k, j), s), (tid(t - 1, k, j), -s)])
+    ws, we, wb = math.sqrt(2 * cfg.smooth), math.sqrt(2 * cfg.edge), math.sqrt(cfg.boundary)
+    for t in range(T):
+        for r in range(R):
+            for c in range(C):
+                for d in range(2):
+                    if c + 1 < C:
+                        row([(vid(t, r, c + 1, d), ws), (vid(t, r, c, d), -ws)])
+                    if r + 1 < R:
+                        row([(vid(t, r + 1, c, d), ws), (vid(t, r, c, d), -ws)])
+                # edge bending: y across horizontal edges, x across vertical edges
+                if c + 1 < C:
+                    row([(vid(t, r, c + 1, 1), we), (vid(t, r, c, 1), -we)])
+                if r + 1 < R:
+                    row([(vid(t, r + 1, c, 0), we), (vid(t, r, c, 0), -we)])
+                if c in (0, C - 1):
+                    row([(vid(t, r, c, 0), wb)])
+                if r in (0, R - 1):
+                    row([(vid(t, r, c, 1), wb)])
+                # temporal
+                wt = g["tlink"][t]
+                if wt > 0:
+                    s = math.sqrt(wt)
+                    for d in range(2):
+                        if t == 0:
+                            row([(vid(0, r, c, d), s)], s * g["prev_x"][r, c, d])
+                        else:
+                            row([(vid(t, r, c, d), s), (vid(t - 1, r, c, d), -s)])
+        # lines: n . (X_q k) = 0 with rows seg_g
+        quad = np.asarray(block.seg_quad)[t]
+        for sidx in range(g["seg_g"].shape[1]):
+            gv = g["seg_g"][t, sidx]
+            if not np.any(gv):
+                continue
+            r, c = quad[sidx]
+            corners = [(r, c), (r, c + 1), (r + 1, c), (r + 1, c + 1)]
+            row([(vid(t, cr, cc, d), gv[2 * j + d]) for j, (cr, cc) in enumerate(corners)
+                 for d in range(2)])
+    n = nX + T * F * 4
+    A = sp.csr_matrix((vals, (rows, cols)), shape=(len(rhs), n))
+    return A, np.asarray(rhs)

@@ -1,0 +1,284 @@
+"""Per-frame data for the energy, and the padded block the solver works on.
+
+`FrameData` is what perception leaves for one frame, reduced to the mesh: the stereographic target,
+each face's region as vertex weights, and the line pieces. It is small (a few hundred kB at most),
+so a long video keeps only these. `stack_block` pads T frames, F face slots and S line pieces to
+static sizes and folds the weights in: that is the `Block` pytree the residuals and the solver see.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float, Int
+
+from .._config import Config
+from ..projection import stereographic_mesh, uniform_grid
+from ._lines import split_segments
+
+__all__ = ["FrameData", "frame_data", "Block", "stack_block", "validate_boxes", "bucket"]
+
+
+@dataclass(frozen=True)
+class FrameData:
+    """One frame's energy data on the mesh (numpy, float64).
+
+    Attributes:
+        focal: focal length in px of this frame.
+        stereo: (R, C, 2) the stereographic mesh M_u (Eq. stereo) of the source grid.
+        face_ids: (F,) track ids.
+        face_boxes: (F, 4) the detector boxes as given (clipped to the frame).
+        face_member: (F, R, C) in [0, 1]: how much vertex i belongs to face k's region
+            (the 2x box intersected with the subject mask).
+        face_weight: (F,) the per-face weight w_k = tanh(2 r_k / r_max) of Eq. face_term.
+        face_centre: (F, 2) the centre u_bar_k of the face's region on the stereographic mesh; the
+            similarity is written about it.
+        line_quad, line_coef, line_normal: (S, 2) int, (S, 4), (S, 2) line pieces (see
+            `split_segments`).
+    """
+
+    focal: float
+    stereo: np.ndarray
+    face_ids: np.ndarray
+    face_boxes: np.ndarray
+    face_member: np.ndarray
+    face_weight: np.ndarray
+    face_centre: np.ndarray
+    line_quad: np.ndarray
+    line_coef: np.ndarray
+    line_normal: np.ndarray
+
+    @property
+    def num_faces(self) -> int:
+        return int(self.face_ids.shape[0])
+
+    @property
+    def num_pieces(self) -> int:
+        return int(self.line_quad.shape[0])
+
+
+def validate_boxes(faces, height: int, width: int, where: str = "") -> list:
+    """Check and clip `(track_id, x0, y0, x1, y1)` boxes; boxes fully outside are dropped."""
+    out = []
+    for face in faces:
+        if len(face) != 5:
+            raise ValueError(f"face{where} must be (track_id, x0, y0, x1, y1), got {face!r}")
+        tid, x0, y0, x1, y1 = face
+        vals = np.array([x0, y0, x1, y1], dtype=np.float64)
+        if not np.all(np.isfinite(vals)):
+            raise ValueError(f"face box{where} has non-finite coordinates: {face!r}")
+        if not (x1 > x0 and y1 > y0):
+            raise ValueError(f"face box{where} needs x1 > x0 and y1 > y0, got {face!r}")
+        cx0, cy0 = max(x0, 0.0), max(y0, 0.0)
+        cx1, cy1 = min(x1, float(width)), min(y1, float(height))
+        if cx1 <= cx0 or cy1 <= cy0:
+            continue
+        out.append((int(tid), float(cx0), float(cy0), float(cx1), float(cy1)))
+    return out
+
+
+def _region_membership(box, mask_integral, grid, cfg: Config) -> np.ndarray:
+    """Membership (R, C) of every vertex in the face region (2x box, intersected with the mask).
+
+    With `region_softness` 0 a vertex belongs (1) when it lies in the enlarged box and on the mask.
+    Otherwise the membership is the fraction of the vertex's dual cell (its neighbourhood of
+    softness x one cell) covered by box-and-mask, which moves smoothly as the face moves.
+    """
+    _, x0, y0, x1, y1 = box
+    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    hw, hh = 0.5 * cfg.face_expand * (x1 - x0), 0.5 * cfg.face_expand * (y1 - y0)
+    bx0, bx1 = max(cx - hw, 0.0), min(cx + hw, float(cfg.width))
+    by0, by1 = max(cy - hh, 0.0), min(cy + hh, float(cfg.height))
+    gx, gy = grid[..., 0], grid[..., 1]
+    if cfg.region_softness <= 0:
+        inside = (gx >= bx0) & (gx <= bx1) & (gy >= by0) & (gy <= by1)
+        if mask_integral is None:
+            return inside.astype(np.float64)
+        # sample the mask at the vertex's pixel
+        ii = mask_integral
+        j = np.clip(np.floor(gx).astype(int), 0, cfg.width - 1)
+        i = np.clip(np.floor(gy).astype(int), 0, cfg.height - 1)
+        on = (ii[i + 1, j + 1] - ii[i, j + 1] - ii[i + 1, j] + ii[i, j]) > 0
+        return (inside & on).astype(np.float64)
+    hx, hy = cfg.cell
+    s = cfg.region_softness
+    ax0 = np.maximum(gx - 0.5 * s * hx, bx0)
+    ax1 = np.minimum(gx + 0.5 * s * hx, bx1)
+    ay0 = np.maximum(gy - 0.5 * s * hy, by0)
+    ay1 = np.minimum(gy + 0.5 * s * hy, by1)
+    cell_area = (s * hx) * (s * hy)
+    valid = (ax1 > ax0) & (ay1 > ay0)
+    if mask_integral is None:
+        area = np.where(valid, (ax1 - ax0) * (ay1 - ay0), 0.0)
+        return np.clip(area / cell_area, 0.0, 1.0)
+    # mask area inside each rectangle, from the integral image, at pixel resolution
+    ii = mask_integral
+    c0 = np.clip(np.round(ax0).astype(int), 0, cfg.width)
+    c1 = np.clip(np.round(ax1).astype(int), 0, cfg.width)
+    r0 = np.clip(np.round(ay0).astype(int), 0, cfg.height)
+    r1 = np.clip(np.round(ay1).astype(int), 0, cfg.height)
+    area = ii[r1, c1] - ii[r0, c1] - ii[r1, c0] + ii[r0, c0]
+    area = np.where(valid & (c1 > c0) & (r1 > r0), area, 0.0)
+    return np.clip(area / cell_area, 0.0, 1.0)
+
+
+def frame_data(cfg: Config, focal: float, faces=None, mask=None, lines=None) -> FrameData:
+    """Reduce one frame's faces, subject mask and lines to mesh-level energy data.
+
+    Args:
+        cfg: the resolved configuration (frame size, mesh size, weights).
+        focal: focal length in px of this (perspective) frame.
+        faces: list of `(track_id, x0, y0, x1, y1)` detector boxes, or None.
+        mask: (H, W) bool subject mask, or None (the whole 2x box is the face region).
+        lines: (L, 4) segments `x0, y0, x1, y1`, or None.
+    """
+    focal = float(focal)
+    if not (math.isfinite(focal) and focal > 0):
+        raise ValueError(f"focal must be a finite number of pixels > 0, got {focal!r}")
+    H, W = cfg.height, cfg.width
+    grid = uniform_grid(H, W, cfg.rows, cfg.cols)
+    stereo = stereographic_mesh(grid, H, W, focal)
+    boxes = validate_boxes(faces or [], H, W)
+    ii = None
+    if mask is not None and boxes:
+        mask = np.asarray(mask)
+        if mask.shape != (H, W):
+            raise ValueError(f"mask must be (H, W) = {(H, W)}, got {mask.shape}")
+        ii = cv2.integral(mask.astype(np.uint8)).astype(np.float64)
+    r_max = 0.5 * math.hypot(W, H)
+    ids, kept, members, weights, centres = [], [], [], [], []
+    for box in boxes:
+        m = _region_membership(box, ii, grid, cfg)
+        total = m.sum()
+        if total < 3.0:  # a similarity needs a few vertices; a sliver of a face is left alone
+            continue
+        _, x0, y0, x1, y1 = box
+        r_k = math.hypot(0.5 * (x0 + x1) - 0.5 * W, 0.5 * (y0 + y1) - 0.5 * H)
+        ids.append(box[0])
+        kept.append(box[1:])
+        members.append(m)
+        weights.append(math.tanh(2.0 * r_k / r_max))
+        centres.append((m[..., None] * stereo).sum(axis=(0, 1)) / total)
+    if lines is None:
+        lines = np.zeros((0, 4))
+    lines = np.asarray(lines, dtype=np.float64)
+    if lines.ndim != 2 or lines.shape[1] != 4:
+        raise ValueError(f"lines must be an (L, 4) array of x0, y0, x1, y1, got shape {lines.shape}")
+    quad, coef, normal = split_segments(lines, H, W, cfg.rows, cfg.cols)
+    F = len(ids)
+    return FrameData(
+        focal=focal,
+        stereo=stereo,
+        face_ids=np.array(ids, dtype=np.int64),
+        face_boxes=np.array(kept, dtype=np.float64).reshape(F, 4),
+        face_member=np.array(members, dtype=np.float64).reshape(F, cfg.rows, cfg.cols),
+        face_weight=np.array(weights, dtype=np.float64),
+        face_centre=np.array(centres, dtype=np.float64).reshape(F, 2),
+        line_quad=quad,
+        line_coef=coef,
+        line_normal=normal,
+    )
+
+
+def bucket(n: int, minimum: int = 1) -> int:
+    """The padded size for n items: the next power of two, at least `minimum`."""
+    n = max(int(n), int(minimum))
+    return 1 << (n - 1).bit_length()
+
+
+class Block(eqx.Module):
+    """T frames of energy data padded to static sizes, with the weights folded in.
+
+    Shapes: R x C vertices, F face slots, S line pieces per frame. Padding has zero weight.
+    `prev_*` is the mesh and similarities held fixed before frame 0 (window and sequential modes);
+    `tlink[0]` and `coh[0]` weight the links to them (0 when there is none).
+    """
+
+    grid: Float[Array, "R C 2"]
+    dstereo: Float[Array, "T R C 2"]  # M_u - grid
+    fw: Float[Array, "T F R C"]  # lambda_f * w_k * membership
+    fcen: Float[Array, "T F 2"]  # u_bar_k
+    fscale: Float[Array, "T F"]  # lambda_f * scale weight on (a - 1)^2, 0 for empty slots
+    fempty: Float[Array, "T F"]  # 1 for an empty slot (its similarity is pinned to identity)
+    coh: Float[Array, "T F"]  # lambda_c where slot k holds the same track at t and t-1
+    tlink: Float[Array, " T"]  # lambda_t on the link t-1 -> t
+    prev_x: Float[Array, "R C 2"]
+    prev_theta: Float[Array, "F 4"]
+    seg_quad: Int[Array, "T S 2"]
+    seg_g: Float[Array, "T S 8"]  # sqrt(lambda_l) * (k kron n), zero for padding
+
+
+def stack_block(cfg: Config, frames: list, slots: list[dict], T: int, F: int, S: int, *,
+                prev_x=None, prev_theta=None, prev_tracks: dict | None = None,
+                temporal: bool = True, lines: bool = True, dtype=jnp.float32) -> Block:
+    """Pad `frames` (a list of <= T `FrameData`) into a `Block`.
+
+    Args:
+        slots: per frame, a dict track_id -> slot index in [0, F).
+        prev_x, prev_theta: displacement (R, C, 2) and similarities (F, 4) held fixed before
+            frame 0, or None. `prev_tracks` maps track_id -> slot for `prev_theta`.
+        temporal: False drops the temporal and coherence terms (per-frame mode).
+        lines: False drops the line term (per-frame mode: Shih et al. have none).
+    """
+    R, C = cfg.rows, cfg.cols
+    n = len(frames)
+    if n > T:
+        raise ValueError(f"{n} frames do not fit a block of {T}")
+    grid = uniform_grid(cfg.height, cfg.width, R, C)
+    dstereo = np.zeros((T, R, C, 2))
+    fw = np.zeros((T, F, R, C))
+    fcen = np.zeros((T, F, 2))
+    fscale = np.zeros((T, F))
+    fempty = np.ones((T, F))
+    coh = np.zeros((T, F))
+    tlink = np.zeros(T)
+    seg_quad = np.zeros((T, S, 2), np.int32)
+    seg_g = np.zeros((T, S, 8))
+    sq_line = math.sqrt(cfg.line) if lines else 0.0
+    track_at = []
+    for t, fd in enumerate(frames):
+        dstereo[t] = fd.stereo - grid
+        owner = {}
+        for k, tid in enumerate(fd.face_ids.tolist()):
+            s = slots[t][tid]
+            fw[t, s] = cfg.face * fd.face_weight[k] * fd.face_member[k]
+            fcen[t, s] = fd.face_centre[k]
+            fscale[t, s] = cfg.face * cfg.scale
+            fempty[t, s] = 0.0
+            owner[s] = tid
+        track_at.append(owner)
+        m = fd.num_pieces
+        if m > S:
+            raise ValueError(f"{m} line pieces do not fit a bucket of {S}")
+        if m and sq_line > 0:
+            seg_quad[t, :m] = fd.line_quad
+            g = fd.line_coef[:, :, None] * fd.line_normal[:, None, :]
+            seg_g[t, :m] = sq_line * g.reshape(m, 8)
+    if temporal:
+        for t in range(1, n):
+            tlink[t] = cfg.temporal
+            for s, tid in track_at[t].items():
+                if track_at[t - 1].get(s) == tid:
+                    coh[t, s] = cfg.coherence
+        if prev_x is not None and n:
+            tlink[0] = cfg.temporal
+            if prev_tracks:
+                for s, tid in track_at[0].items():
+                    if prev_tracks.get(tid) == s:
+                        coh[0, s] = cfg.coherence
+    if prev_x is None:
+        prev_x = np.zeros((R, C, 2))
+    if prev_theta is None:
+        prev_theta = np.tile(np.array([1.0, 0.0, 0.0, 0.0]), (F, 1))
+    as_f = lambda a: jnp.asarray(a, dtype=dtype)  # noqa: E731
+    return Block(
+        grid=as_f(grid), dstereo=as_f(dstereo), fw=as_f(fw), fcen=as_f(fcen),
+        fscale=as_f(fscale), fempty=as_f(fempty), coh=as_f(coh), tlink=as_f(tlink),
+        prev_x=as_f(prev_x), prev_theta=as_f(prev_theta),
+        seg_quad=jnp.asarray(seg_quad), seg_g=as_f(seg_g),
+    )

@@ -1,0 +1,230 @@
+"""The normal-equations operator J^T J of the energy as a fused stencil, and its preconditioner.
+
+`normal_mv` applies J^T J to (X, theta) with shifted-array arithmetic only (no gathers or scatters),
+which is what makes a matrix-free CG fast on a CPU. tests/test_normal_operator.py proves it equal to
+J^T J taken from the residual functions by jax.linearize / jax.linear_transpose.
+
+The preconditioner solves the face-free, line-free part H0 of the operator exactly. H0 is the
+smoothness, edge-bending, boundary and temporal terms: per coordinate it is a Kronecker sum of a
+row operator, a column operator and a time operator, so in the spatial eigenbasis (two small dense
+eigendecompositions) it becomes one tridiagonal system in time per spatial mode. The face
+similarities get the exact inverse of their 4 x 4 diagonal blocks.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from .._config import Config
+from ..energy import Block
+
+__all__ = ["line_gram", "normal_mv", "Preconditioner", "make_preconditioner"]
+
+
+def line_gram(block: Block, rq: int, cq: int):
+    """Sum of g g^T per quad, (T, R-1, C-1, 8, 8), from the line pieces' rows g = sqrt(l_l) k x n."""
+    T = block.seg_g.shape[0]
+    gg = block.seg_g[..., :, None] * block.seg_g[..., None, :]
+    t = jnp.broadcast_to(jnp.arange(T)[:, None], block.seg_quad.shape[:2])
+    G = jnp.zeros((T, rq, cq, 8, 8), block.seg_g.dtype)
+    return G.at[t, block.seg_quad[..., 0], block.seg_quad[..., 1]].add(gg)
+
+
+def _edge_weights(cfg: Config, dtype):
+    """Per-coordinate weights on horizontal and vertical edges from E_s and E_e (double sums)."""
+    s, e = 2.0 * cfg.smooth, 2.0 * cfg.edge
+    horiz = jnp.array([s, s + e], dtype)  # x: smoothness; y: smoothness + bending
+    vert = jnp.array([s + e, s], dtype)
+    return horiz, vert
+
+
+def _boundary_mask(cfg: Config, dtype):
+    m = np.zeros((cfg.rows, cfg.cols, 2))
+    m[:, 0, 0] = m[:, -1, 0] = 1.0
+    m[0, :, 1] = m[-1, :, 1] = 1.0
+    return jnp.asarray(cfg.boundary * m, dtype)
+
+
+def _laplacian_1d(d, axis):
+    """J^T J of first differences along `axis`, given the weighted differences d."""
+    n = d.ndim
+    lo = [(0, 0)] * n
+    hi = [(0, 0)] * n
+    lo[axis] = (1, 0)
+    hi[axis] = (0, 1)
+    return jnp.pad(d, lo) - jnp.pad(d, hi)
+
+
+def _face_linear(theta, rel):
+    """A_i theta: the linear part of the similarity target, (T, F, R, C, 2)."""
+    a, b, tx, ty = (theta[..., j][:, :, None, None] for j in range(4))
+    rx, ry = rel[..., 0], rel[..., 1]
+    return jnp.stack([a * rx + b * ry + tx, -b * rx + a * ry + ty], axis=-1)
+
+
+def _face_linear_t(e, rel):
+    """A_i^T e summed over vertices: (T, F, 4)."""
+    rx, ry, ex, ey = rel[..., 0], rel[..., 1], e[..., 0], e[..., 1]
+    ax = (2, 3)
+    return jnp.stack([
+        jnp.sum(rx * ex + ry * ey, axis=ax), jnp.sum(ry * ex - rx * ey, axis=ax),
+        jnp.sum(ex, axis=ax), jnp.sum(ey, axis=ax),
+    ], axis=-1)
+
+
+def face_rel(block: Block):
+    """u_i - u_bar_k for every slot, (T, F, R, C, 2)."""
+    return (block.grid + block.dstereo)[:, None] - block.fcen[:, :, None, None, :]
+
+
+_COH = np.array([2.0, 2.0, 1.0, 1.0])
+
+
+def normal_mv(y, block: Block, cfg: Config, rel, G):
+    """J^T J (X, theta) for the energy of `jaxwarp.energy.residuals`, fused.
+
+    `rel` is `face_rel(block)` and `G` is `line_gram(block, R-1, C-1)`, both computed once per solve.
+    """
+    X, theta = y
+    dt = X.dtype
+    wh, wv = _edge_weights(cfg, dt)
+    out = _laplacian_1d(wh * (X[:, :, 1:] - X[:, :, :-1]), 2)
+    out = out + _laplacian_1d(wv * (X[:, 1:] - X[:, :-1]), 1)
+    out = out + _boundary_mask(cfg, dt) * X
+    # temporal chain, with frame 0 tied to the fixed previous mesh (homogeneous part)
+    tl = block.tlink[:, None, None, None]
+    d = tl * (X - jnp.concatenate([jnp.zeros_like(X[:1]), X[:-1]], axis=0))
+    out = out + d - jnp.concatenate([d[1:], jnp.zeros_like(d[:1])], axis=0)
+    # faces
+    e = block.fw[..., None] * (X[:, None] - _face_linear(theta, rel))
+    out = out + jnp.sum(e, axis=1)
+    out_th = -_face_linear_t(e, rel)
+    out_th = out_th.at[..., 0].add(block.fscale * theta[..., 0])
+    out_th = out_th + block.fempty[..., None] * theta
+    coh = jnp.asarray(_COH, dt)
+    dc = block.coh[..., None] * coh * (
+        theta - jnp.concatenate([jnp.zeros_like(theta[:1]), theta[:-1]], axis=0))
+    out_th = out_th + dc - jnp.concatenate([dc[1:], jnp.zeros_like(dc[:1])], axis=0)
+    # lines: per-quad 8x8 Gram matrices
+    q = jnp.concatenate([X[:, :-1, :-1], X[:, :-1, 1:], X[:, 1:, :-1], X[:, 1:, 1:]], axis=-1)
+    yq = jnp.einsum("trcij,trcj->trci", G, q)
+    n = X.ndim
+    def put(v, rpad, cpad):  # noqa: E306
+        pad = [(0, 0)] * n
+        pad[1], pad[2] = rpad, cpad
+        return jnp.pad(v, pad)
+    out = out + put(yq[..., 0:2], (0, 1), (0, 1)) + put(yq[..., 2:4], (0, 1), (1, 0))
+    out = out + put(yq[..., 4:6], (1, 0), (0, 1)) + put(yq[..., 6:8], (1, 0), (1, 0))
+    return out, out_th
+
+
+class Preconditioner(eqx.Module):
+    """M^{-1} from a block LDL^T factorisation of J^T J = [[A, -B], [-B^T, H_theta]].
+
+    The similarities are eliminated exactly per face and frame (their 4 x 4 blocks; coherence
+    enters only on the diagonal), and the vertex Schur complement A - B H_theta^{-1} B^T is
+    approximated by H0, which is inverted exactly: per coordinate a Kronecker sum, so in the
+    spatial eigenbasis one tridiagonal system in time per spatial mode. Applying it:
+    y_theta = H_theta^{-1} r_theta; z_X = H0^{-1}(r_X + B y_theta);
+    z_theta = H_theta^{-1}(r_theta + B^T z_X). It is symmetric positive definite.
+    """
+
+    qr: Float[Array, "2 R R"]  # row-operator eigenvectors, per coordinate
+    qc: Float[Array, "2 C C"]
+    mu: Float[Array, "R C 2"]  # spatial eigenvalues lambda_r + lambda_c
+    tlink: Float[Array, " T"]
+    theta_inv: Float[Array, "T F 4 4"]
+    fw: Float[Array, "T F R C"]
+    rel: Float[Array, "T F R C 2"]
+
+    def h0_solve(self, rX):
+        """H0^{-1} rX, exactly."""
+        h = jnp.einsum("drk,trcd,dcl->tkld", self.qr, rX, self.qc)
+        T = rX.shape[0]
+        tl = self.tlink
+        tl_next = jnp.concatenate([tl[1:], jnp.zeros_like(tl[:1])])
+        diag = self.mu[None] + (tl + tl_next)[:, None, None, None]  # (T, R, C, 2)
+        off = -tl  # link t-1 -> t
+        flat = lambda a: jnp.moveaxis(a, 0, -1).reshape(-1, T)  # noqa: E731
+        d = flat(diag)
+        dl = jnp.broadcast_to(off.at[0].set(0.0), d.shape)
+        du = jnp.broadcast_to(jnp.concatenate([off[1:], jnp.zeros_like(off[:1])]), d.shape)
+        sol = jax.lax.linalg.tridiagonal_solve(dl, d, du, flat(h)[..., None])[..., 0]
+        sol = jnp.moveaxis(sol.reshape(h.shape[1:] + (T,)), -1, 0)
+        return jnp.einsum("drk,tkld,dcl->trcd", self.qr, sol, self.qc)
+
+    def theta_solve(self, rth):
+        return jnp.einsum("tfij,tfj->tfi", self.theta_inv, rth)
+
+    def __call__(self, y):
+        rX, rth = y
+        y_th = self.theta_solve(rth)
+        zX = self.h0_solve(rX + jnp.sum(self.fw[..., None] * _face_linear(y_th, self.rel), axis=1))
+        zth = self.theta_solve(rth + _face_linear_t(self.fw[..., None] * zX[:, None], self.rel))
+        return zX, zth
+
+
+def _spatial_eigs(cfg: Config):
+    """Eigendecompositions of the per-coordinate row and column operators of H0 (float64)."""
+
+    def path_laplacian(n, w):
+        L = np.zeros((n, n))
+        for i in range(n - 1):
+            L[i, i] += w
+            L[i + 1, i + 1] += w
+            L[i, i + 1] -= w
+            L[i + 1, i] -= w
+        return L
+
+    s, e, b = 2.0 * cfg.smooth, 2.0 * cfg.edge, cfg.boundary
+    R, C = cfg.rows, cfg.cols
+    ends = lambda n: np.diag(np.r_[1.0, np.zeros(n - 2), 1.0])  # noqa: E731
+    # x: columns carry smoothness + boundary, rows carry smoothness + bending
+    cx = path_laplacian(C, s) + b * ends(C)
+    rx = path_laplacian(R, s + e)
+    # y: columns carry smoothness + bending, rows carry smoothness + boundary
+    cy = path_laplacian(C, s + e)
+    ry = path_laplacian(R, s) + b * ends(R)
+    lcx, qcx = np.linalg.eigh(cx)
+    lrx, qrx = np.linalg.eigh(rx)
+    lcy, qcy = np.linalg.eigh(cy)
+    lry, qry = np.linalg.eigh(ry)
+    mu = np.stack([lrx[:, None] + lcx[None, :], lry[:, None] + lcy[None, :]], axis=-1)
+    return np.stack([qrx, qry]), np.stack([qcx, qcy]), mu
+
+
+def theta_blocks(block: Block, rel):
+    """The 4x4 diagonal blocks of J^T J for the similarities, (T, F, 4, 4)."""
+    w = block.fw
+    rx, ry = rel[..., 0], rel[..., 1]
+    ax = (2, 3)
+    s_rr = jnp.sum(w * (rx * rx + ry * ry), axis=ax)
+    s_x = jnp.sum(w * rx, axis=ax)
+    s_y = jnp.sum(w * ry, axis=ax)
+    s_1 = jnp.sum(w, axis=ax)
+    z = jnp.zeros_like(s_1)
+    M = jnp.stack([
+        jnp.stack([s_rr, z, s_x, s_y], -1),
+        jnp.stack([z, s_rr, s_y, -s_x], -1),
+        jnp.stack([s_x, s_y, s_1, z], -1),
+        jnp.stack([s_y, -s_x, z, s_1], -1),
+    ], -2)
+    coh = jnp.asarray(_COH, w.dtype)
+    c_next = jnp.concatenate([block.coh[1:], jnp.zeros_like(block.coh[:1])], axis=0)
+    diag = (block.coh + c_next)[..., None] * coh + block.fempty[..., None]
+    diag = diag.at[..., 0].add(block.fscale)
+    return M + jax.vmap(jax.vmap(jnp.diag))(diag)
+
+
+def make_preconditioner(block: Block, cfg: Config, rel) -> Preconditioner:
+    qr, qc, mu = _spatial_eigs(cfg)
+    dt = block.fw.dtype
+    return Preconditioner(
+        qr=jnp.asarray(qr, dt), qc=jnp.asarray(qc, dt), mu=jnp.asarray(mu, dt),
+        tlink=block.tlink, theta_inv=jnp.linalg.inv(theta_blocks(block, rel)),
+        fw=block.fw, rel=rel,
+    )
