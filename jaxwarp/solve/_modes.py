@@ -1,0 +1,281 @@
+"""The four modes, all built on `solve_block`.
+
+- full: the whole video in one block (Eq. total_cost_video).
+- window: frame n is solved in frames [n - P, n + K]; those are free, frame n - P - 1 is held at
+  the mesh already emitted for it, and only frame n's mesh is emitted.
+- sequential: Eq. temporal_term_seq, the previous mesh held fixed, plus K lookahead frames
+  (a window with P = 0).
+- per_frame: Shih et al. 2019: the spatial terms alone, each frame on its own.
+
+Shapes are bucketed so that compiled code is reused: T (frames per block), F (face slots) and S
+(line pieces per frame) are padded to a few sizes and grow only when a video needs more.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import jax
+import numpy as np
+
+from .._config import Config
+from ..energy import FrameData, bucket, stack_block
+from ..projection import uniform_grid
+from ._core import identity_start, solve_block
+
+__all__ = ["SolveResult", "SlotAssigner", "StreamingSolver", "solve_meshes", "MODES",
+           "time_bucket"]
+
+MODES = ("full", "window", "sequential", "per_frame")
+_MIN_F = 2
+_MIN_S = 64
+_PER_FRAME_CHUNK = 32
+
+
+def time_bucket(n: int) -> int:
+    """Padded block length for n frames: 1, 2, 4, 8, then 2^k or 1.5 * 2^k (waste < 34 %)."""
+    if n <= 8:
+        return bucket(n)
+    p = 1 << (n - 1).bit_length()
+    return p * 3 // 4 if n <= p * 3 // 4 else p
+
+
+class SlotAssigner:
+    """Online assignment of track ids to face slots.
+
+    A track keeps its slot while it is seen; a new track takes the lowest free slot. The same
+    track in the same slot in two consecutive frames is what the coherence term links.
+    """
+
+    def __init__(self):
+        self._slot_of: dict[int, int] = {}
+
+    def assign(self, track_ids) -> dict[int, int]:
+        out: dict[int, int] = {}
+        used: set[int] = set()
+        for tid in track_ids:
+            s = self._slot_of.get(tid)
+            if s is not None and s not in used:
+                out[tid] = s
+                used.add(s)
+        for tid in track_ids:
+            if tid in out:
+                continue
+            s = 0
+            while s in used:
+                s += 1
+            out[tid] = s
+            used.add(s)
+            self._slot_of[tid] = s
+        return out
+
+
+@dataclass
+class SolveResult:
+    """Meshes (N, R, C, 2) (output positions of the grid's vertices), similarities per track in
+    the paper's convention (a, b, t_x, t_y) of Eq. face_affine, NaN where the face is absent, the
+    estimated vertex error in px per frame and whether every solve met its tolerance."""
+
+    meshes: np.ndarray
+    grid: np.ndarray
+    similarity: dict
+    error_px: np.ndarray
+    converged: bool
+    slots: list = field(default_factory=list)
+
+
+def _paper_similarity(theta_row, centre):
+    """(a, b, t) about the centre -> (a, b, t_paper) with t_paper = t + u_bar - S u_bar."""
+    a, b, tx, ty = theta_row
+    cx, cy = centre
+    return np.array([a, b, tx + cx - (a * cx + b * cy), ty + cy - (-b * cx + a * cy)])
+
+
+def _collect(frames, slots, thetas, n_frames):
+    sim: dict[int, np.ndarray] = {}
+    for n, (fd, sl, th) in enumerate(zip(frames, slots, thetas)):
+        for k, tid in enumerate(fd.face_ids.tolist()):
+            if tid not in sim:
+                sim[tid] = np.full((n_frames, 4), np.nan)
+            sim[tid][n] = _paper_similarity(th[sl[tid]], fd.face_centre[k])
+    return sim
+
+
+def _report(ok: bool, err: float):
+    if not ok:
+        warnings.warn(
+            f"jaxwarp: the mesh solve did not reach its tolerance (estimated vertex error "
+            f"{err:.3g} px); raise max_iters or check the input", RuntimeWarning, stacklevel=3)
+
+
+def _solve_chunk(cfg, frames, slots, *, temporal, lines, T=None):
+    n = len(frames)
+    T = T or time_bucket(n)
+    F = bucket(max([max(s.values(), default=-1) + 1 for s in slots] + [0]), _MIN_F)
+    S = bucket(max([fd.num_pieces for fd in frames] + [0]), _MIN_S)
+    block = stack_block(cfg, frames, slots, T, F, S, temporal=temporal, lines=lines)
+    sol = solve_block(block, identity_start(block), cfg)
+    return (np.asarray(sol.X, np.float64)[:n], np.asarray(sol.theta, np.float64)[:n],
+            float(sol.error_px), bool(sol.ok))
+
+
+def solve_meshes(cfg: Config, frames: list[FrameData], mode: str = "full", past: int = 8,
+                 lookahead: int = 8) -> SolveResult:
+    """Solve the meshes of a video given its per-frame data, in one of `MODES`."""
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    n = len(frames)
+    if n == 0:
+        raise ValueError("no frames to solve")
+    grid = uniform_grid(cfg.height, cfg.width, cfg.rows, cfg.cols)
+    if mode in ("window", "sequential"):
+        st = StreamingSolver(cfg, mode=mode, past=past, lookahead=lookahead, keep_meshes=True)
+        for fd in frames:
+            st.push(fd)
+        st.finish()
+        return st.result(frames)
+    assigner = SlotAssigner()
+    slots = [assigner.assign(fd.face_ids.tolist()) for fd in frames]
+    if mode == "full":
+        X, theta, err, ok = _solve_chunk(cfg, frames, slots, temporal=True, lines=True)
+        errs = np.full(n, err)
+    else:  # per_frame: decoupled frames, solved in chunks of one compiled size
+        Xs, ths, errs, ok = [], [], [], True
+        for i in range(0, n, _PER_FRAME_CHUNK):
+            ch = slice(i, i + _PER_FRAME_CHUNK)
+            T = min(_PER_FRAME_CHUNK, time_bucket(n))
+            X, th, err, ok_c = _solve_chunk(cfg, frames[ch], slots[ch], temporal=False,
+                                           lines=False, T=T)
+            Xs.append(X)
+            ths.append(th)
+            errs.extend([err] * len(frames[ch]))
+            ok &= ok_c
+        F = max(t.shape[1] for t in ths)
+        pad = lambda t: np.concatenate(  # noqa: E731
+            [t, np.tile([1.0, 0, 0, 0], (t.shape[0], F - t.shape[1], 1))], axis=1)
+        X, theta, errs = np.concatenate(Xs), np.concatenate([pad(t) for t in ths]), np.array(errs)
+    _report(ok, float(np.max(errs)))
+    return SolveResult(meshes=grid + X, grid=grid, similarity=_collect(frames, slots, theta, n),
+                       error_px=errs, converged=ok, slots=slots)
+
+
+class StreamingSolver:
+    """Window, sequential and per-frame modes, one frame in at a time.
+
+    `push(fd)` returns the (index, mesh) pairs that can be emitted: frame n comes out once frame
+    n + lookahead has arrived. `finish()` emits the rest with the lookahead cut at the end. It
+    holds only the last past + lookahead + 1 frames' data.
+    """
+
+    def __init__(self, cfg: Config, mode: str = "window", past: int = 8, lookahead: int = 8,
+                 *, keep_meshes: bool = False):
+        if mode not in ("window", "sequential", "per_frame"):
+            raise ValueError(f"streaming mode must be window, sequential or per_frame, got {mode!r}")
+        past, lookahead = int(past), int(lookahead)
+        if past < 0 or lookahead < 0:
+            raise ValueError(f"past and lookahead must be >= 0, got {past}, {lookahead}")
+        if mode == "sequential":
+            past = 0
+        if mode == "per_frame":
+            past = lookahead = 0
+        self.cfg, self.mode, self.past, self.lookahead = cfg, mode, past, lookahead
+        self.T = past + lookahead + 1
+        self._temporal = mode != "per_frame"
+        self._grid = uniform_grid(cfg.height, cfg.width, cfg.rows, cfg.cols)
+        self._assigner = SlotAssigner()
+        self._frames: dict[int, FrameData] = {}
+        self._slots: dict[int, dict] = {}
+        self._out: dict[int, tuple] = {}  # index -> (X, theta)
+        self._warm = None  # (lo, X, theta) of the last window
+        self._received = 0
+        self._next = 0
+        self._F = _MIN_F
+        self._S = _MIN_S
+        self.errors: list[float] = []
+        self.converged = True
+        self.all_slots: list[dict] = []
+        self.thetas: list[np.ndarray] = []
+        self._keep = keep_meshes
+        self._meshes: dict[int, np.ndarray] = {}
+
+    def push(self, fd: FrameData) -> list[tuple[int, np.ndarray]]:
+        i = self._received
+        self._frames[i] = fd
+        self._slots[i] = self._assigner.assign(fd.face_ids.tolist())
+        self.all_slots.append(self._slots[i])
+        self._received += 1
+        out = []
+        while self._next + self.lookahead < self._received:
+            out.append(self._emit(self._next))
+        return out
+
+    def finish(self) -> list[tuple[int, np.ndarray]]:
+        out = []
+        while self._next < self._received:
+            out.append(self._emit(self._next))
+        return out
+
+    def result(self, frames: list[FrameData]) -> SolveResult:
+        """The whole result, after `finish()`; needs `keep_meshes=True`."""
+        if not self._keep:
+            raise RuntimeError("StreamingSolver(keep_meshes=False) does not keep the meshes")
+        n = self._received
+        meshes = np.stack([self._meshes[i] for i in range(n)])
+        F = max(t.shape[0] for t in self.thetas)
+        th = [np.concatenate([t, np.tile([1.0, 0, 0, 0], (F - t.shape[0], 1))]) for t in self.thetas]
+        _report(self.converged, max(self.errors))
+        return SolveResult(meshes=meshes, grid=self._grid,
+                           similarity=_collect(frames, self.all_slots, th, n),
+                           error_px=np.array(self.errors), converged=self.converged,
+                           slots=self.all_slots)
+
+    def _emit(self, n: int) -> tuple[int, np.ndarray]:
+        cfg = self.cfg
+        lo = max(0, n - self.past)
+        hi = min(self._received - 1, n + self.lookahead)
+        idx = list(range(lo, hi + 1))
+        frames = [self._frames[i] for i in idx]
+        slots = [self._slots[i] for i in idx]
+        need_F = max([max(s.values(), default=-1) + 1 for s in slots] + [0])
+        self._F = max(self._F, bucket(need_F, _MIN_F))
+        self._S = max(self._S, bucket(max(fd.num_pieces for fd in frames), _MIN_S))
+        F = self._F
+        prev_x = prev_theta = prev_tracks = None
+        if self._temporal and lo - 1 in self._out:
+            prev_x, th = self._out[lo - 1]
+            prev_theta = np.tile([1.0, 0, 0, 0], (F, 1))
+            prev_theta[: th.shape[0]] = th[:F]
+            prev_tracks = self._slots[lo - 1]
+        block = stack_block(cfg, frames, slots, self.T, F, self._S, prev_x=prev_x,
+                            prev_theta=prev_theta, prev_tracks=prev_tracks,
+                            temporal=self._temporal, lines=self._temporal)
+        y0 = identity_start(block)
+        if self._warm is not None:  # warm start from the neighbouring window, shifted
+            wlo, wX, wth = self._warm
+            X0, th0 = np.array(y0[0]), np.array(y0[1])
+            for j, i in enumerate(idx):
+                src = min(i - wlo, wX.shape[0] - 1)
+                if 0 <= src:
+                    X0[j] = wX[src]
+                    k = min(F, wth.shape[1])
+                    th0[j, :k] = wth[src, :k]
+            y0 = (jax.numpy.asarray(X0), jax.numpy.asarray(th0))
+        sol = solve_block(block, y0, cfg)
+        X = np.asarray(sol.X, np.float64)
+        theta = np.asarray(sol.theta, np.float64)
+        self._warm = (lo, X[: len(idx)], theta[: len(idx)])
+        j = n - lo
+        self._out[n] = (X[j], theta[j])
+        if self._keep:
+            self._meshes[n] = self._grid + X[j]
+        self.thetas.append(theta[j])
+        self.errors.append(float(sol.error_px))
+        self.converged &= bool(sol.ok)
+        # forget what no later window needs
+        for i in [i for i in self._frames if i < n + 1 - self.past]:
+            del self._frames[i]
+        for i in [i for i in self._out if i < n - self.past]:
+            del self._out[i]
+        self._next = n + 1
+        return n, self._grid + X[j]
