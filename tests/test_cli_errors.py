@@ -1,0 +1,141 @@
+"""Errors are one clear line on stderr, a non-zero exit, and no output file."""
+
+import os
+
+import av
+import numpy as np
+import pytest
+
+from jaxwarp import video as V
+from jaxwarp.cli import main
+
+
+@pytest.fixture
+def clip(tmp_path):
+    return V.tone_clip(str(tmp_path / "in.mp4"), 4)
+
+
+def _run(capsys, argv):
+    code = main(argv)
+    err = capsys.readouterr().err.strip()
+    return code, err
+
+
+def _one_line_error(err, *words):
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("jaxwarp: error:")
+    for w in words:
+        assert w in lines[0]
+
+
+def test_missing_input(tmp_path, capsys):
+    code, err = _run(capsys, ["correct", str(tmp_path / "nope.mp4"), str(tmp_path / "o.mp4"),
+                              "--fov", "100"])
+    assert code == 1
+    _one_line_error(err, "nope.mp4", "no such file")
+    assert os.listdir(tmp_path) == []
+
+
+def test_unreadable_input(tmp_path, capsys):
+    bad = tmp_path / "bad.mp4"
+    bad.write_bytes(b"this is not a video at all" * 20)
+    code, err = _run(capsys, ["correct", str(bad), str(tmp_path / "o.mp4"), "--fov", "100"])
+    assert code == 1
+    _one_line_error(err, "cannot read", "bad.mp4")
+    assert os.listdir(tmp_path) == ["bad.mp4"]
+
+
+def test_no_video_stream(tmp_path, capsys):
+    p = str(tmp_path / "sound.m4a")
+    with av.open(p, "w") as c:
+        s = c.add_stream("aac", rate=16000, layout="mono")
+        f = av.AudioFrame.from_ndarray(np.zeros((1, 1024), np.float32), format="flt",
+                                       layout="mono")
+        f.sample_rate, f.pts = 16000, 0
+        c.mux(s.encode(f))
+        c.mux(s.encode(None))
+    code, err = _run(capsys, ["correct", p, str(tmp_path / "o.mp4"), "--fov", "100"])
+    assert code == 1
+    _one_line_error(err, "no video stream")
+    assert not os.path.exists(tmp_path / "o.mp4")
+
+
+def test_no_focal_and_no_exif(clip, tmp_path, capsys):
+    code, err = _run(capsys, ["correct", clip, str(tmp_path / "o.mp4"), "--method", "pannini"])
+    assert code == 1
+    _one_line_error(err, "no focal length", "--fov")
+    assert not os.path.exists(tmp_path / "o.mp4")
+
+
+def test_photo_without_exif_focal(tmp_path, capsys):
+    from PIL import Image
+
+    p = str(tmp_path / "p.jpg")
+    Image.fromarray(np.zeros((20, 30, 3), np.uint8)).save(p)
+    code, err = _run(capsys, ["correct", p, str(tmp_path / "o.jpg"), "--method", "mercator"])
+    assert code == 1
+    _one_line_error(err, "no EXIF focal")
+
+
+def test_output_equal_to_input(clip, capsys):
+    before = open(clip, "rb").read()
+    code, err = _run(capsys, ["correct", clip, clip, "--fov", "100"])
+    assert code == 1
+    _one_line_error(err, "is the input")
+    same = os.path.join(os.path.dirname(clip), ".", os.path.basename(clip))
+    code, err = _run(capsys, ["correct", clip, same, "--fov", "100"])
+    assert code == 1
+    assert open(clip, "rb").read() == before
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--fov", "100", "--strength", "1.5"], ["--strength"]),
+    (["--fov", "100", "--focal-px", "300"], ["one way only"]),
+    (["--fov", "200"], ["FOV"]),
+    (["--focal-px", "-3"], ["positive"]),
+])
+def test_bad_options(clip, tmp_path, capsys, argv, words):
+    code, err = _run(capsys, ["correct", clip, str(tmp_path / "o.mp4"), "--method", "mercator"]
+                     + argv)
+    assert code == 1
+    _one_line_error(err, *words)
+    assert not os.path.exists(tmp_path / "o.mp4")
+
+
+def test_video_to_image_output_is_refused(clip, tmp_path, capsys):
+    code, err = _run(capsys, ["correct", clip, str(tmp_path / "o.png"), "--fov", "100"])
+    assert code == 1
+    _one_line_error(err, "video file")
+
+
+def test_missing_output_folder(clip, tmp_path, capsys):
+    code, err = _run(capsys, ["correct", clip, str(tmp_path / "no" / "o.mp4"), "--fov", "100"])
+    assert code == 1
+    _one_line_error(err, "does not exist")
+
+
+def test_usage_error_exits_2(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["correct", "--method", "nonsense", "a.mp4", "b.mp4"])
+    assert e.value.code == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_failure_mid_run_leaves_no_output(clip, tmp_path, capsys, monkeypatch):
+    from jaxwarp import baselines
+
+    calls = {"n": 0}
+    real = baselines.GlobalWarp.__call__
+
+    def flaky(self, frame, focal):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real(self, frame, focal)
+
+    monkeypatch.setattr(baselines.GlobalWarp, "__call__", flaky)
+    code, err = _run(capsys, ["correct", clip, str(tmp_path / "o.mp4"), "--fov", "100",
+                              "--method", "stereographic", "-q"])
+    assert code == 130 and "interrupted" in err
+    assert sorted(os.listdir(tmp_path)) == ["in.mp4"]
