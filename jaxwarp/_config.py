@@ -61,13 +61,19 @@ _PAPER = dict(
     scale=1.0, region_softness=0.0,
 )
 
-# Ours. A denser mesh (about 10 px cells at 640x480) so that faces 60-100 px across span enough
-# vertices; a stronger face term; a boundary term strong enough that the frame border stays on the
-# border (the soft lambda_b = 4 lets corner faces pull it in by px). Tuned on the synthetic
-# ground-truth benchmark (bench/quality.py).
+# Ours, tuned on the synthetic ground-truth benchmark (bench/quality.py):
+# - a denser mesh, 64 cells across the long side (65 x 49 at 4:3), so that faces 60-100 px across
+#   at 640x480 span enough vertices to take the stereographic shape;
+# - the per-vertex terms (face, temporal) grow as 1/h^2 with the mesh density while the per-edge
+#   smoothness terms do not, and the line term (one residual per quad piece, of length ~h) shrinks
+#   as h. Halving h therefore makes faces and time 4x stronger and lines 2x weaker relative to the
+#   smoothness. lambda_l is raised far more than that (lines stay straight next to strongly
+#   corrected faces), and lambda_t and lambda_c with it (no wobble);
+# - lambda_b large: the frame border stays on the border (the paper's soft 4 let corner faces pull
+#   it in by several px). The preconditioner inverts the boundary exactly, so this costs nothing.
 _DEFAULT = dict(
-    face=16.0, smooth=1.0, edge=2.0, boundary=1024.0, line=64.0, coherence=4.0, temporal=16.0,
-    scale=1.0, region_softness=1.0,
+    face=32.0, smooth=1.0, edge=2.0, boundary=1024.0, line=2048.0, coherence=16.0,
+    temporal=128.0, scale=1.0, region_softness=1.0,
 )
 
 PRESETS = {"paper": _PAPER, "default": _DEFAULT}

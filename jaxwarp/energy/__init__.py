@@ -1,6 +1,6 @@
 """The spatio-temporal mesh energy (Sec. "Spatial Energy Function", "Temporal Consistency")."""
 
-from ._data import Block, FrameData, bucket, frame_data, stack_block, validate_boxes
+from ._data import Block, FrameData, bucket, frame_data, rows_bucket, stack_block, validate_boxes
 from ._lines import bilinear_weights, split_segments
 from ._terms import (
     boundary_residual,
@@ -8,6 +8,7 @@ from ._terms import (
     edge_bending_residual,
     face_residual,
     line_residual,
+    quad_corners,
     residuals,
     scale_residual,
     similarity_target,

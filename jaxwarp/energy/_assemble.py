@@ -107,13 +107,10 @@ def assemble(block: Block, cfg: Config):
                             row([(vid(0, r, c, d), s)], s * g["prev_x"][r, c, d])
                         else:
                             row([(vid(t, r, c, d), s), (vid(t - 1, r, c, d), -s)])
-        # lines: n . (X_q k) = 0 with rows seg_g
-        quad = np.asarray(block.seg_quad)[t]
-        for sidx in range(g["seg_g"].shape[1]):
-            gv = g["seg_g"][t, sidx]
-            if not np.any(gv):
-                continue
-            r, c = quad[sidx]
+        # lines: n . (X_q k) = 0, one row per quad and line row
+        rows_t = g["line_rows"][t]
+        for r, c, k in zip(*np.nonzero(np.any(rows_t != 0, axis=-1))):
+            gv = rows_t[r, c, k]
             corners = [(r, c), (r, c + 1), (r + 1, c), (r + 1, c + 1)]
             row([(vid(t, cr, cc, d), gv[2 * j + d]) for j, (cr, cc) in enumerate(corners)
                  for d in range(2)])

@@ -21,7 +21,7 @@ from .._config import Config
 from ..projection import stereographic_mesh, uniform_grid
 from ._lines import split_segments
 
-__all__ = ["FrameData", "frame_data", "Block", "stack_block", "validate_boxes", "bucket"]
+__all__ = ["FrameData", "frame_data", "Block", "stack_block", "rows_bucket", "validate_boxes", "bucket"]
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,15 @@ class FrameData:
     @property
     def num_pieces(self) -> int:
         return int(self.line_quad.shape[0])
+
+    @property
+    def pieces_per_quad(self) -> int:
+        """The most line pieces in any one quad (0 without lines)."""
+        if not self.num_pieces:
+            return 0
+        _, counts = np.unique(self.line_quad[:, 0] * 1_000_003 + self.line_quad[:, 1],
+                              return_counts=True)
+        return int(counts.max())
 
 
 def validate_boxes(faces, height: int, width: int, where: str = "") -> list:
@@ -194,7 +203,7 @@ def bucket(n: int, minimum: int = 1) -> int:
 class Block(eqx.Module):
     """T frames of energy data padded to static sizes, with the weights folded in.
 
-    Shapes: R x C vertices, F face slots, S line pieces per frame. Padding has zero weight.
+    Shapes: R x C vertices, F face slots, K line rows per quad. Padding has zero weight.
     `prev_*` is the mesh and similarities held fixed before frame 0 (window and sequential modes);
     `tlink[0]` and `coh[0]` weight the links to them (0 when there is none).
     """
@@ -209,17 +218,52 @@ class Block(eqx.Module):
     tlink: Float[Array, " T"]  # lambda_t on the link t-1 -> t
     prev_x: Float[Array, "R C 2"]
     prev_theta: Float[Array, "F 4"]
-    seg_quad: Int[Array, "T S 2"]
-    seg_g: Float[Array, "T S 8"]  # sqrt(lambda_l) * (k kron n), zero for padding
+    line_rows: Float[Array, "T Rq Cq K 8"]  # sqrt(lambda_l) * (k kron n) per piece, per quad
 
 
-def stack_block(cfg: Config, frames: list, slots: list[dict], T: int, F: int, S: int, *,
+MAX_ROWS_PER_QUAD = 8
+
+
+def rows_bucket(frames) -> int:
+    """K for a set of frames: enough line rows per quad for all, at most 8 (see `_quad_rows`)."""
+    need = max([fd.pieces_per_quad for fd in frames] + [1])
+    return bucket(min(need, MAX_ROWS_PER_QUAD))
+
+
+def _quad_rows(fd: FrameData, rq: int, cq: int, K: int, weight: float) -> np.ndarray:
+    """The line rows g = sqrt(w) k_{l,q} kron n_hat of one frame, grouped by quad: (rq, cq, K, 8).
+
+    A quad with more than K pieces (only when K = 8) is replaced by 8 rows with the same Gram
+    matrix sum g g^T (from its eigendecomposition), which is exact: the energy only sees g g^T.
+    """
+    out = np.zeros((rq, cq, K, 8))
+    m = fd.num_pieces
+    if not m or weight <= 0:
+        return out
+    g = math.sqrt(weight) * (fd.line_coef[:, :, None] * fd.line_normal[:, None, :]).reshape(m, 8)
+    lin = fd.line_quad[:, 0] * cq + fd.line_quad[:, 1]
+    order = np.argsort(lin, kind="stable")
+    lin, g = lin[order], g[order]
+    uniq, start, counts = np.unique(lin, return_index=True, return_counts=True)
+    slot = np.arange(m) - np.repeat(start, counts)
+    small = np.repeat(counts <= K, counts)
+    flat = out.reshape(rq * cq, K, 8)
+    flat[lin[small], slot[small]] = g[small]
+    for q, s0, c in zip(uniq[counts > K], start[counts > K], counts[counts > K]):
+        gram = g[s0:s0 + c].T @ g[s0:s0 + c]
+        lam, vec = np.linalg.eigh(gram)
+        flat[q, :8] = (np.sqrt(np.clip(lam, 0, None))[:, None] * vec.T)
+    return out
+
+
+def stack_block(cfg: Config, frames: list, slots: list[dict], T: int, F: int, K: int, *,
                 prev_x=None, prev_theta=None, prev_tracks: dict | None = None,
                 temporal: bool = True, lines: bool = True, dtype=jnp.float32) -> Block:
     """Pad `frames` (a list of <= T `FrameData`) into a `Block`.
 
     Args:
         slots: per frame, a dict track_id -> slot index in [0, F).
+        T, F, K: the padded frames, face slots and line rows per quad (`rows_bucket`).
         prev_x, prev_theta: displacement (R, C, 2) and similarities (F, 4) held fixed before
             frame 0, or None. `prev_tracks` maps track_id -> slot for `prev_theta`.
         temporal: False drops the temporal and coherence terms (per-frame mode).
@@ -237,9 +281,9 @@ def stack_block(cfg: Config, frames: list, slots: list[dict], T: int, F: int, S:
     fempty = np.ones((T, F))
     coh = np.zeros((T, F))
     tlink = np.zeros(T)
-    seg_quad = np.zeros((T, S, 2), np.int32)
-    seg_g = np.zeros((T, S, 8))
-    sq_line = math.sqrt(cfg.line) if lines else 0.0
+    rq, cq = R - 1, C - 1
+    line_rows = np.zeros((T, rq, cq, K, 8))
+    w_line = cfg.line if lines else 0.0
     track_at = []
     for t, fd in enumerate(frames):
         dstereo[t] = fd.stereo - grid
@@ -252,13 +296,9 @@ def stack_block(cfg: Config, frames: list, slots: list[dict], T: int, F: int, S:
             fempty[t, s] = 0.0
             owner[s] = tid
         track_at.append(owner)
-        m = fd.num_pieces
-        if m > S:
-            raise ValueError(f"{m} line pieces do not fit a bucket of {S}")
-        if m and sq_line > 0:
-            seg_quad[t, :m] = fd.line_quad
-            g = fd.line_coef[:, :, None] * fd.line_normal[:, None, :]
-            seg_g[t, :m] = sq_line * g.reshape(m, 8)
+        if min(fd.pieces_per_quad, MAX_ROWS_PER_QUAD) > K:
+            raise ValueError(f"{fd.pieces_per_quad} line pieces in a quad do not fit K = {K}")
+        line_rows[t] = _quad_rows(fd, rq, cq, K, w_line)
     if temporal:
         for t in range(1, n):
             tlink[t] = cfg.temporal
@@ -280,5 +320,5 @@ def stack_block(cfg: Config, frames: list, slots: list[dict], T: int, F: int, S:
         grid=as_f(grid), dstereo=as_f(dstereo), fw=as_f(fw), fcen=as_f(fcen),
         fscale=as_f(fscale), fempty=as_f(fempty), coh=as_f(coh), tlink=as_f(tlink),
         prev_x=as_f(prev_x), prev_theta=as_f(prev_theta),
-        seg_quad=jnp.asarray(seg_quad), seg_g=as_f(seg_g),
+        line_rows=as_f(line_rows),
     )

@@ -32,6 +32,7 @@ __all__ = [
     "line_residual",
     "residuals",
     "similarity_target",
+    "quad_corners",
 ]
 
 
@@ -124,21 +125,18 @@ def coherence_residual(theta, block: Block):
     return jnp.sqrt(block.coh)[..., None] * d * scale
 
 
-def _quad_corners(X, quad):
-    """Gather the four corners (T, S, 4, 2) of quads (T, S, 2) from X (T, R, C, 2)."""
-    t = jnp.arange(X.shape[0])[:, None]
-    r, c = quad[..., 0], quad[..., 1]
-    return jnp.stack([X[t, r, c], X[t, r, c + 1], X[t, r + 1, c], X[t, r + 1, c + 1]], axis=2)
+def quad_corners(X):
+    """The four corners of every quad stacked, (T, R-1, C-1, 8) ordered (corner, coordinate)."""
+    return jnp.concatenate([X[:, :-1, :-1], X[:, :-1, 1:], X[:, 1:, :-1], X[:, 1:, 1:]], axis=-1)
 
 
 def line_residual(X, block: Block):
     """Eq. single_line_term with s_{l,q} at its optimum (l_hat^T l_hat)^{-1} l_hat^T l:
     ||l - s* l_hat||^2 = (n_hat . l)^2 with n_hat the unit normal of l_hat and l = Q_q k_{l,q}.
     Since the undeformed quad reproduces l_hat exactly, n_hat . (Q_q k) = n_hat . (X_q k).
-    Returns sqrt(lambda_l) n_hat . (X_q k), (T, S).
+    Returns sqrt(lambda_l) n_hat . (X_q k) per quad and row, (T, R-1, C-1, K).
     """
-    corners = _quad_corners(X, block.seg_quad).reshape(X.shape[0], -1, 8)
-    return jnp.sum(block.seg_g * corners, axis=-1)
+    return jnp.einsum("trcki,trci->trck", block.line_rows, quad_corners(X))
 
 
 def residuals(y, block: Block, cfg: Config):

@@ -1,6 +1,6 @@
 """One solver core (optimistix Gauss-Newton + a lineax PCG) and the modes built on it."""
 
 from ._core import BlockSolution, identity_start, solve_block
-from ._normal import Preconditioner, face_rel, line_gram, make_preconditioner, normal_mv
+from ._normal import Preconditioner, face_rel, make_preconditioner, normal_mv
 from ._pcg import NormalPCG, pcg
 from ._modes import MODES, SlotAssigner, SolveResult, StreamingSolver, solve_meshes, time_bucket

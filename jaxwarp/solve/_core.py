@@ -16,7 +16,7 @@ import optimistix as optx
 
 from .._config import Config
 from ..energy import Block, residuals
-from ._normal import face_rel, line_gram, make_preconditioner, normal_mv
+from ._normal import face_rel, make_preconditioner, normal_mv
 from ._pcg import NormalPCG
 
 __all__ = ["BlockSolution", "solve_block", "identity_start"]
@@ -43,14 +43,12 @@ def identity_start(block: Block):
 class _Data(eqx.Module):
     block: Block
     rel: jax.Array
-    G: jax.Array
     precond: eqx.Module
 
 
 def _make_data(block: Block, cfg: Config) -> _Data:
     rel = face_rel(block)
-    G = line_gram(block, cfg.rows - 1, cfg.cols - 1)
-    return _Data(block, rel, G, make_preconditioner(block, cfg, rel))
+    return _Data(block, rel, make_preconditioner(block, cfg, rel))
 
 
 @functools.partial(jax.jit, static_argnames=("cfg",))
@@ -79,7 +77,7 @@ def solve_block(block: Block, y0, cfg: Config) -> BlockSolution:
 
 
 def _mv(y, data: _Data, cfg: Config):
-    return normal_mv(y, data.block, cfg, data.rel, data.G)
+    return normal_mv(y, data.block, cfg, data.rel)
 
 
 def _pc(y, data: _Data):

@@ -7,8 +7,8 @@
   (a window with P = 0).
 - per_frame: Shih et al. 2019: the spatial terms alone, each frame on its own.
 
-Shapes are bucketed so that compiled code is reused: T (frames per block), F (face slots) and S
-(line pieces per frame) are padded to a few sizes and grow only when a video needs more.
+Shapes are bucketed so that compiled code is reused: T (frames per block), F (face slots) and K
+(line rows per quad) are padded to a few sizes and grow only when a video needs more.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import jax
 import numpy as np
 
 from .._config import Config
-from ..energy import FrameData, bucket, stack_block
+from ..energy import FrameData, bucket, rows_bucket, stack_block
 from ..projection import uniform_grid
 from ._core import identity_start, solve_block
 
@@ -29,16 +29,19 @@ __all__ = ["SolveResult", "SlotAssigner", "StreamingSolver", "solve_meshes", "MO
 
 MODES = ("full", "window", "sequential", "per_frame")
 _MIN_F = 2
-_MIN_S = 64
 _PER_FRAME_CHUNK = 32
 
 
 def time_bucket(n: int) -> int:
-    """Padded block length for n frames: 1, 2, 4, 8, then 2^k or 1.5 * 2^k (waste < 34 %)."""
+    """Padded block length for n frames: 1, 2, 4, 8, then 2^k times 1, 1.25, 1.5 or 1.75
+    (waste < 20 %, and a new compile only every ~1.2x in length)."""
     if n <= 8:
         return bucket(n)
-    p = 1 << (n - 1).bit_length()
-    return p * 3 // 4 if n <= p * 3 // 4 else p
+    p = 1 << (n.bit_length() - 1)  # p <= n < 2p
+    for step in (p, p * 5 // 4, p * 3 // 2, p * 7 // 4, 2 * p):
+        if n <= step:
+            return step
+    return 2 * p
 
 
 class SlotAssigner:
@@ -113,8 +116,8 @@ def _solve_chunk(cfg, frames, slots, *, temporal, lines, T=None):
     n = len(frames)
     T = T or time_bucket(n)
     F = bucket(max([max(s.values(), default=-1) + 1 for s in slots] + [0]), _MIN_F)
-    S = bucket(max([fd.num_pieces for fd in frames] + [0]), _MIN_S)
-    block = stack_block(cfg, frames, slots, T, F, S, temporal=temporal, lines=lines)
+    K = rows_bucket(frames) if lines else 1
+    block = stack_block(cfg, frames, slots, T, F, K, temporal=temporal, lines=lines)
     sol = solve_block(block, identity_start(block), cfg)
     return (np.asarray(sol.X, np.float64)[:n], np.asarray(sol.theta, np.float64)[:n],
             float(sol.error_px), bool(sol.ok))
@@ -191,7 +194,7 @@ class StreamingSolver:
         self._received = 0
         self._next = 0
         self._F = _MIN_F
-        self._S = _MIN_S
+        self._K = 1
         self.errors: list[float] = []
         self.converged = True
         self.all_slots: list[dict] = []
@@ -239,7 +242,8 @@ class StreamingSolver:
         slots = [self._slots[i] for i in idx]
         need_F = max([max(s.values(), default=-1) + 1 for s in slots] + [0])
         self._F = max(self._F, bucket(need_F, _MIN_F))
-        self._S = max(self._S, bucket(max(fd.num_pieces for fd in frames), _MIN_S))
+        if self._temporal:
+            self._K = max(self._K, rows_bucket(frames))
         F = self._F
         prev_x = prev_theta = prev_tracks = None
         if self._temporal and lo - 1 in self._out:
@@ -247,7 +251,7 @@ class StreamingSolver:
             prev_theta = np.tile([1.0, 0, 0, 0], (F, 1))
             prev_theta[: th.shape[0]] = th[:F]
             prev_tracks = self._slots[lo - 1]
-        block = stack_block(cfg, frames, slots, self.T, F, self._S, prev_x=prev_x,
+        block = stack_block(cfg, frames, slots, self.T, F, self._K, prev_x=prev_x,
                             prev_theta=prev_theta, prev_tracks=prev_tracks,
                             temporal=self._temporal, lines=self._temporal)
         y0 = identity_start(block)

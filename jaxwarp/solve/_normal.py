@@ -20,18 +20,9 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._config import Config
-from ..energy import Block
+from ..energy import Block, quad_corners
 
-__all__ = ["line_gram", "normal_mv", "Preconditioner", "make_preconditioner"]
-
-
-def line_gram(block: Block, rq: int, cq: int):
-    """Sum of g g^T per quad, (T, R-1, C-1, 8, 8), from the line pieces' rows g = sqrt(l_l) k x n."""
-    T = block.seg_g.shape[0]
-    gg = block.seg_g[..., :, None] * block.seg_g[..., None, :]
-    t = jnp.broadcast_to(jnp.arange(T)[:, None], block.seg_quad.shape[:2])
-    G = jnp.zeros((T, rq, cq, 8, 8), block.seg_g.dtype)
-    return G.at[t, block.seg_quad[..., 0], block.seg_quad[..., 1]].add(gg)
+__all__ = ["normal_mv", "Preconditioner", "make_preconditioner"]
 
 
 def _edge_weights(cfg: Config, dtype):
@@ -84,10 +75,10 @@ def face_rel(block: Block):
 _COH = np.array([2.0, 2.0, 1.0, 1.0])
 
 
-def normal_mv(y, block: Block, cfg: Config, rel, G):
+def normal_mv(y, block: Block, cfg: Config, rel):
     """J^T J (X, theta) for the energy of `jaxwarp.energy.residuals`, fused.
 
-    `rel` is `face_rel(block)` and `G` is `line_gram(block, R-1, C-1)`, both computed once per solve.
+    `rel` is `face_rel(block)`, computed once per solve.
     """
     X, theta = y
     dt = X.dtype
@@ -109,9 +100,9 @@ def normal_mv(y, block: Block, cfg: Config, rel, G):
     dc = block.coh[..., None] * coh * (
         theta - jnp.concatenate([jnp.zeros_like(theta[:1]), theta[:-1]], axis=0))
     out_th = out_th + dc - jnp.concatenate([dc[1:], jnp.zeros_like(dc[:1])], axis=0)
-    # lines: per-quad 8x8 Gram matrices
-    q = jnp.concatenate([X[:, :-1, :-1], X[:, :-1, 1:], X[:, 1:, :-1], X[:, 1:, 1:]], axis=-1)
-    yq = jnp.einsum("trcij,trcj->trci", G, q)
+    # lines: rows g per quad, J^T J = sum g g^T, gathered and scattered with shifted slices
+    rho = jnp.einsum("trcki,trci->trck", block.line_rows, quad_corners(X))
+    yq = jnp.einsum("trcki,trck->trci", block.line_rows, rho)
     n = X.ndim
     def put(v, rpad, cpad):  # noqa: E306
         pad = [(0, 0)] * n
@@ -135,27 +126,33 @@ class Preconditioner(eqx.Module):
 
     qr: Float[Array, "2 R R"]  # row-operator eigenvectors, per coordinate
     qc: Float[Array, "2 C C"]
-    mu: Float[Array, "R C 2"]  # spatial eigenvalues lambda_r + lambda_c
-    tlink: Float[Array, " T"]
+    lower: Float[Array, " T"]  # the time operator's sub-diagonal, -lambda_t on link t-1 -> t
+    pivot: Float[Array, "T R C 2"]  # Thomas factors of (mu + time operator), per spatial mode
+    upper_scaled: Float[Array, "T R C 2"]
     theta_inv: Float[Array, "T F 4 4"]
     fw: Float[Array, "T F R C"]
     rel: Float[Array, "T F R C 2"]
 
     def h0_solve(self, rX):
-        """H0^{-1} rX, exactly."""
-        h = jnp.einsum("drk,trcd,dcl->tkld", self.qr, rX, self.qc)
-        T = rX.shape[0]
-        tl = self.tlink
-        tl_next = jnp.concatenate([tl[1:], jnp.zeros_like(tl[:1])])
-        diag = self.mu[None] + (tl + tl_next)[:, None, None, None]  # (T, R, C, 2)
-        off = -tl  # link t-1 -> t
-        flat = lambda a: jnp.moveaxis(a, 0, -1).reshape(-1, T)  # noqa: E731
-        d = flat(diag)
-        dl = jnp.broadcast_to(off.at[0].set(0.0), d.shape)
-        du = jnp.broadcast_to(jnp.concatenate([off[1:], jnp.zeros_like(off[:1])]), d.shape)
-        sol = jax.lax.linalg.tridiagonal_solve(dl, d, du, flat(h)[..., None])[..., 0]
-        sol = jnp.moveaxis(sol.reshape(h.shape[1:] + (T,)), -1, 0)
-        return jnp.einsum("drk,tkld,dcl->trcd", self.qr, sol, self.qc)
+        """H0^{-1} rX, exactly: spatial eigenbasis, one tridiagonal solve in time per mode."""
+        h = jnp.einsum("drk,trcd->tkcd", self.qr, rX)
+        h = jnp.einsum("tkcd,dcl->tkld", h, self.qc)
+
+        def forward(y_prev, x):
+            lo, piv, b = x
+            y = (b - lo * y_prev) / piv
+            return y, y
+
+        def backward(x_next, x):
+            y, up = x
+            v = y - up * x_next
+            return v, v
+
+        zero = jnp.zeros_like(h[0])
+        _, y = jax.lax.scan(forward, zero, (self.lower, self.pivot, h))
+        _, sol = jax.lax.scan(backward, zero, (y, self.upper_scaled), reverse=True)
+        z = jnp.einsum("drk,tkld->trld", self.qr, sol)
+        return jnp.einsum("trld,dcl->trcd", z, self.qc)
 
     def theta_solve(self, rth):
         return jnp.einsum("tfij,tfj->tfi", self.theta_inv, rth)
@@ -220,11 +217,30 @@ def theta_blocks(block: Block, rel):
     return M + jax.vmap(jax.vmap(jnp.diag))(diag)
 
 
+def _thomas_factors(mu, tlink):
+    """Thomas factors of mu + lambda_t-chain for every spatial mode mu, (T, R, C, 2) each."""
+    tl_next = jnp.concatenate([tlink[1:], jnp.zeros_like(tlink[:1])])
+    diag = mu[None] + (tlink + tl_next)[:, None, None, None]
+    lower = (-tlink).at[0].set(0.0)
+    upper = -tl_next
+
+    def step(up_prev, x):
+        d, lo, up = x
+        piv = d - lo * up_prev
+        up_s = up / piv
+        return up_s, (piv, up_s)
+
+    _, (pivot, upper_scaled) = jax.lax.scan(
+        step, jnp.zeros_like(mu), (diag, lower, jnp.broadcast_to(upper[:, None, None, None], diag.shape)))
+    return lower[:, None, None, None], pivot, upper_scaled
+
+
 def make_preconditioner(block: Block, cfg: Config, rel) -> Preconditioner:
     qr, qc, mu = _spatial_eigs(cfg)
     dt = block.fw.dtype
+    lower, pivot, upper_scaled = _thomas_factors(jnp.asarray(mu, dt), block.tlink)
     return Preconditioner(
-        qr=jnp.asarray(qr, dt), qc=jnp.asarray(qc, dt), mu=jnp.asarray(mu, dt),
-        tlink=block.tlink, theta_inv=jnp.linalg.inv(theta_blocks(block, rel)),
-        fw=block.fw, rel=rel,
+        qr=jnp.asarray(qr, dt), qc=jnp.asarray(qc, dt), lower=lower[:, 0, 0, 0],
+        pivot=pivot, upper_scaled=upper_scaled,
+        theta_inv=jnp.linalg.inv(theta_blocks(block, rel)), fw=block.fw, rel=rel,
     )
