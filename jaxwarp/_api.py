@@ -5,7 +5,6 @@ frames -> perception (only for what is not given) -> per-frame energy data -> so
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -98,35 +97,28 @@ def _check_per_frame(name, value, n):
     return value
 
 
-def _face_region_masks(faces, masks, height, width, expand):
-    """Exclusion masks for line detection: the 2x face boxes (intersected with the mask)."""
-    out = np.zeros((height, width), bool)
-    for _, x0, y0, x1, y1 in faces:
-        cx, cy, hw, hh = (x0 + x1) / 2, (y0 + y1) / 2, expand * (x1 - x0) / 2, expand * (y1 - y0) / 2
-        r0, r1 = max(0, int(math.floor(cy - hh))), min(height, int(math.ceil(cy + hh)))
-        c0, c1 = max(0, int(math.floor(cx - hw))), min(width, int(math.ceil(cx + hw)))
-        out[r0:r1, c0:c1] = True
-    if masks is not None:
-        out &= masks
-    return out
-
-
 def _perceive(frames, faces, masks, lines, cfg):
-    """Run the perception stages for whatever the caller did not give."""
-    n, H, W = frames.shape[:3]
-    if faces is None or masks is None or lines is None:
-        from . import perception  # heavy (ONNX sessions): only when needed
+    """Run the perception stages for whatever the caller did not give (streaming, in order)."""
+    if faces is not None and masks is not None and lines is not None:
+        return faces, masks, lines
+    from . import perception  # heavy (ONNX sessions): only when needed
+
+    if faces is None and masks is None and lines is None:
+        pipe = perception.Perception(box_scale=cfg.face_expand)
+        obs = [pipe.process(f) for f in frames]
+        return ([o.faces for o in obs], np.stack([o.mask for o in obs]),
+                [np.asarray(o.lines, np.float64).reshape(-1, 4) for o in obs])
     if faces is None:
         tracker = perception.FaceTracker()
         faces = [tracker.update(f) for f in frames]
     if masks is None:
         seg = perception.SubjectSegmenter()
-        masks = np.stack([seg.update(f) for f in frames])
+        masks = np.stack([seg.update(f, faces=fc) for f, fc in zip(frames, faces)])
     if lines is None:
         lt = perception.LineTracker()
         lines = []
-        for i, f in enumerate(frames):
-            excl = _face_region_masks(faces[i], masks[i], H, W, cfg.face_expand)
+        for f, fc, m in zip(frames, faces, masks):
+            excl = perception.face_region(fc, m, cfg.face_expand)
             lines.append(np.asarray(lt.update(f, exclude=excl), dtype=np.float64).reshape(-1, 4))
     return faces, masks, lines
 
