@@ -97,6 +97,19 @@ def _check_per_frame(name, value, n):
     return value
 
 
+def _check_lines(segments, i: int) -> np.ndarray:
+    a = np.asarray(segments, dtype=np.float64)
+    if a.size == 0:
+        return np.zeros((0, 4))
+    if a.shape[-1] != 4:
+        raise ValueError(f"lines in frame {i} must be (L, 4) segments x0, y0, x1, y1, got shape "
+                         f"{a.shape}")
+    a = a.reshape(-1, 4)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"lines in frame {i} have non-finite coordinates")
+    return a
+
+
 def _perceive(frames, faces, masks, lines, cfg):
     """Run the perception stages for whatever the caller did not give (streaming, in order)."""
     if faces is not None and masks is not None and lines is not None:
@@ -158,8 +171,7 @@ def correct_video(frames, focal, *, faces=None, masks=None, lines=None, mode="fu
             raise ValueError(f"masks must be (N, H, W) = {(n, H, W)}, got {masks.shape}")
         masks = masks.astype(bool)
     if lines is not None:
-        lines = [np.asarray(l, dtype=np.float64).reshape(-1, 4) if np.size(l) else
-                 np.zeros((0, 4)) for l in lines]
+        lines = [_check_lines(l, i) for i, l in enumerate(lines)]
     faces, masks, lines = _perceive(frames, faces, masks, lines, cfg)
     data: list[FrameData] = [
         frame_data(cfg, focals[i], faces[i], masks[i], lines[i]) for i in range(n)

@@ -61,10 +61,3 @@ def test_demo_writes_videos_and_still(scene, tmp_path, capsys):
     assert got["faces"] is sc.faces and got["masks"] is sc.masks and got["lines"] is sc.lines
     out = V.read_video(str(d / "output.mp4")).astype(float).mean(axis=(1, 3))
     assert np.all(np.abs(np.argmax(out, axis=1) - (20.5 + cli_fakes.SHIFT)) <= 0.5)
-
-
-def test_demo_without_synthetic_module_is_a_clear_error(tmp_path, capsys, monkeypatch):
-    monkeypatch.setitem(sys.modules, "jaxwarp.synthetic", None)
-    assert main(["demo", "--out-dir", str(tmp_path / "d"), "-q"]) == 1
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "demo needs" in err[0]

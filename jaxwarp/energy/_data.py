@@ -290,13 +290,16 @@ def stack_block(cfg: Config, frames: list, slots: list[dict], T: int, F: int, K:
         owner = {}
         for k, tid in enumerate(fd.face_ids.tolist()):
             s = slots[t][tid]
-            fw[t, s] = cfg.face * fd.face_weight[k] * fd.face_member[k]
+            w = cfg.face * fd.face_weight[k] * fd.face_member[k]
+            if not np.any(w > 0):  # e.g. a face at the exact centre: w_k = 0, nothing to correct
+                continue
+            fw[t, s] = w
             fcen[t, s] = fd.face_centre[k]
             fscale[t, s] = cfg.face * cfg.scale
             fempty[t, s] = 0.0
             owner[s] = tid
         track_at.append(owner)
-        if min(fd.pieces_per_quad, MAX_ROWS_PER_QUAD) > K:
+        if w_line > 0 and min(fd.pieces_per_quad, MAX_ROWS_PER_QUAD) > K:
             raise ValueError(f"{fd.pieces_per_quad} line pieces in a quad do not fit K = {K}")
         line_rows[t] = _quad_rows(fd, rq, cq, K, w_line)
     if temporal:

@@ -1,7 +1,7 @@
 """The normal-equations operator J^T J of the energy as a fused stencil, and its preconditioner.
 
 `normal_mv` applies J^T J to (X, theta) with shifted-array arithmetic only (no gathers or scatters),
-which is what makes a matrix-free CG fast on a CPU. tests/test_normal_operator.py proves it equal to
+which is what makes a matrix-free CG fast on a CPU. tests/test_solve_normal_operator.py proves it equal to
 J^T J taken from the residual functions by jax.linearize / jax.linear_transpose.
 
 The preconditioner solves the face-free, line-free part H0 of the operator exactly. H0 is the

@@ -1,0 +1,126 @@
+"""Time the mesh solve alone (full mode), with its accuracy, against SciPy's LSMR.
+
+For N frames at 1024x768 with two faces 260 px across moving toward the corners and a grid of wall
+lines (bench/_problems.py), at the `paper` mesh (33x25) and the `default` mesh:
+- compile time (first call minus a steady call) and steady ms per frame (median of repeats);
+- the largest vertex error against a float64 reference of the same energy: a direct sparse solve
+  of the normal equations where it fits (the assembled energy), else our PCG in float64 to 1e-9 px;
+- SciPy's LSMR (the paper's solver) on the same assembled energy, with scaled columns, run to
+  atol = btol = 1e-10: time and vertex error.
+
+    python bench/solve.py                 # N = 30, 100, 300, 1000
+    python bench/solve.py --quick         # N = 30, 100
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)  # only for the float64 reference; the solve is float32
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _problems import problem  # noqa: E402
+
+from jaxwarp.energy import rows_bucket, stack_block  # noqa: E402
+from jaxwarp.energy._assemble import assemble, unflatten  # noqa: E402
+from jaxwarp.solve import SlotAssigner, identity_start, solve_block, time_bucket  # noqa: E402
+from jaxwarp.energy import bucket  # noqa: E402
+
+
+def build(cfg, data, dtype):
+    sa = SlotAssigner()
+    slots = [sa.assign(fd.face_ids.tolist()) for fd in data]
+    T = time_bucket(len(data))
+    F = bucket(max(max(s.values(), default=-1) + 1 for s in slots), 2)
+    return stack_block(cfg, data, slots, T, F, rows_bucket(data), dtype=dtype)
+
+
+def timed_solve(block, cfg, repeats):
+    y0 = identity_start(block)
+    t0 = time.perf_counter()
+    sol = solve_block(block, y0, cfg)
+    jax.block_until_ready(sol.X)
+    first = time.perf_counter() - t0
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        sol = solve_block(block, y0, cfg)
+        jax.block_until_ready(sol.X)
+        times.append(time.perf_counter() - t0)
+    steady = float(np.median(times))
+    return sol, first - steady, steady, times
+
+
+def reference(block32, cfg, n, direct_ok):
+    """float64 optimum: direct sparse solve, or our PCG in float64 to 1e-9 px."""
+    if direct_ok:
+        import scipy.sparse.linalg as spl
+
+        A, b = assemble(block32, cfg)
+        t0 = time.perf_counter()
+        y = spl.spsolve((A.T @ A).tocsc(), A.T @ b)
+        X, _ = unflatten(y, block32)
+        return X[:n], "direct", (A, b), time.perf_counter() - t0
+    b64 = jax.tree.map(lambda a: a.astype(jnp.float64) if a.dtype == jnp.float32 else a, block32)
+    cfg64 = cfg.replace(tol_px=1e-9, max_iters=4000)
+    sol = solve_block(b64, identity_start(b64), cfg64)
+    return np.asarray(sol.X)[:n], "pcg-f64", None, None
+
+
+def lsmr_scaled(A, b, block, n):
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spl
+
+    norms = np.sqrt(np.asarray(A.multiply(A).sum(axis=0))).ravel()
+    D = sp.diags(1.0 / np.where(norms > 0, norms, 1.0))
+    t0 = time.perf_counter()
+    out = spl.lsmr(A @ D, b, atol=1e-10, btol=1e-10, conlim=1e12, maxiter=20000)
+    dt = time.perf_counter() - t0
+    X, _ = unflatten(D @ out[0], block)
+    return X[:n], dt, int(out[2])
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="N = 30 and 100 only")
+    ap.add_argument("--sizes", type=int, nargs="*", default=None)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--no-lsmr", action="store_true")
+    args = ap.parse_args()
+    sizes = args.sizes or ([30, 100] if args.quick else [30, 100, 300, 1000])
+    print(f"# bench/solve.py  ({platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores, jax {jax.__version__}, load {os.getloadavg()[0]:.1f})")
+    print("| mesh | N | compile s | solve ms/frame (median) | error vs f64 ref px | ref |"
+          " LSMR scaled ms/frame | LSMR error px | LSMR iters | speed-up |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for preset in ("paper", "default"):
+        for n in sizes:
+            cfg, data = problem(n, preset)
+            block = build(cfg, data, jnp.float32)
+            sol, compile_s, steady, _ = timed_solve(block, cfg, args.repeats)
+            X = np.asarray(sol.X, np.float64)[:n]
+            direct_ok = preset == "paper" and n <= 300
+            Xref, kind, Ab, _ = reference(block, cfg, n, direct_ok)
+            err = float(np.abs(X - Xref).max())
+            lsmr_cols = "–", "–", "–", "–"
+            if Ab is not None and not args.no_lsmr:
+                Xl, dt_l, it = lsmr_scaled(*Ab, block, n)
+                err_l = float(np.abs(Xl - Xref).max())
+                lsmr_cols = (f"{1e3 * dt_l / n:.1f}", f"{err_l:.4f}", str(it),
+                             f"{dt_l / steady:.1f}x")
+            print(f"| {preset} {cfg.cols}x{cfg.rows} | {n} | {compile_s:.1f} | "
+                  f"{1e3 * steady / n:.2f} | {err:.4f} | {kind} | " + " | ".join(lsmr_cols)
+                  + " |", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,31 @@
+"""Shared fixtures for the energy and solver tests."""
+
+import dataclasses
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxwarp import make_config
+from jaxwarp.energy import frame_data, stack_block
+
+
+@pytest.fixture
+def make_block():
+    """A factory for hand-made `Block`s: every term off (zero weights, empty face slots pinned to
+    the identity, no line rows, no temporal links, u = p) unless a field is given. Given fields
+    are float64 numpy arrays of the field's shape, cast to the block's dtype."""
+
+    def make(height, width, rows, cols, *, T=1, F=1, dtype=jnp.float32, **fields):
+        cfg = make_config("paper", height=height, width=width, rows=rows, cols=cols)
+        fd = frame_data(cfg, 1.0)
+        block = stack_block(cfg, [fd] * T, [{}] * T, T, F, 1, temporal=False, dtype=dtype)
+        block = dataclasses.replace(block, dstereo=jnp.zeros_like(block.dstereo))
+        for name, value in fields.items():
+            old = getattr(block, name)  # AttributeError for an unknown field
+            if np.shape(value) != old.shape:
+                raise ValueError(f"{name} must have shape {old.shape}, got {np.shape(value)}")
+            block = dataclasses.replace(block, **{name: jnp.asarray(value, old.dtype)})
+        return block
+
+    return make

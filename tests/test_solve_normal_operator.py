@@ -1,0 +1,138 @@
+"""normal_mv is J^T J of `jaxwarp.energy.residuals`; the preconditioner is symmetric and exact on
+the face-free, line-free part H0."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxwarp import make_config
+from jaxwarp.energy import frame_data, residuals, rows_bucket, stack_block
+from jaxwarp.solve import SlotAssigner, face_rel, make_preconditioner, normal_mv
+from jaxwarp.solve._normal import theta_blocks
+
+H, W, R, C, FOCAL = 12, 16, 4, 5, 10.0
+T, F = 3, 2
+# default weights (soft regions, lambda_b = 1024) with lambda_s, lambda_e changed so that a
+# mix-up of the two would show
+CFG = make_config("default", height=H, width=W, rows=R, cols=C, smooth=0.75, edge=3.0)
+
+
+@pytest.fixture
+def x64():
+    """float64 for this test only."""
+    with jax.enable_x64(True):
+        yield
+
+
+def _block(faces=True, lines=True):
+    """3 frames: two faces (one leaves), a mask, lines with two pieces in one quad, a fixed
+    previous mesh and similarities (tlink[0] and coh[0] on)."""
+    mask = np.zeros((H, W), bool)
+    mask[1:12, :] = True
+    mask[:, 7:9] = False  # a gap between the faces: fractional memberships
+    boxes = [[(0, 11.0, 5.0, 15.0, 9.0), (1, 1.0, 3.0, 5.0, 7.0)],
+             [(0, 10.5, 5.0, 14.5, 9.0), (1, 1.5, 3.0, 5.5, 7.0)],
+             [(1, 2.0, 3.0, 6.0, 7.0)]]
+    segs = np.array([[0.5, 1.0, 7.5, 3.0], [1.0, 3.5, 7.0, 1.0], [9.0, 11.0, 15.0, 10.0]])
+    fds = [frame_data(CFG, FOCAL + t, boxes[t] if faces else [], mask, segs if lines else None)
+           for t in range(3)]
+    assigner = SlotAssigner()
+    slots = [assigner.assign(fd.face_ids.tolist()) for fd in fds]
+    rng = np.random.default_rng(8)
+    prev_x = rng.normal(size=(R, C, 2))
+    prev_theta = np.array([[1.05, 0.02, 0.3, -0.2], [0.97, -0.01, 0.0, 0.1]])
+    return stack_block(CFG, fds, slots, T, F, rows_bucket(fds), prev_x=prev_x,
+                       prev_theta=prev_theta, prev_tracks={0: 0, 1: 1} if faces else None,
+                       dtype=jnp.float64)
+
+
+def _random_y(seed):
+    rng = np.random.default_rng(seed)
+    return (jnp.asarray(rng.normal(size=(T, R, C, 2))), jnp.asarray(rng.normal(size=(T, F, 4))))
+
+
+def test_block_has_every_term(x64):
+    b = _block()
+    assert float(jnp.min(b.tlink)) == CFG.temporal  # links prev->0, 0->1 and 1->2
+    assert float(b.coh[0, 0]) > 0 and float(b.coh[1, 1]) > 0 and float(b.coh[2, 0]) == 0
+    fw = np.asarray(b.fw)
+    assert np.any((fw > 0) & (fw < fw.max()))  # soft, weighted membership
+    # some quad holds pieces of two lines (two line rows)
+    assert b.line_rows.shape[3] == 2
+    assert np.any(np.all(np.any(np.asarray(b.line_rows) != 0, axis=-1), axis=-1))
+
+
+@jax.jit
+def _both(block, v):
+    """(J^T J v from the residuals by linearize + transpose, normal_mv(v)), in one compiled call.
+
+    The energy is quadratic, so J does not depend on the point it is taken at (here v)."""
+    _, jvp = jax.linearize(lambda y: residuals(y, block, CFG), v)
+    want = jax.linear_transpose(jvp, v)(jvp(v))[0]
+    got = normal_mv(v, block, CFG, face_rel(block))
+    return want, got
+
+
+def test_equals_jtj_of_the_residuals(x64):
+    block = _block()
+    for seed in (1, 2):
+        want, got = _both(block, _random_y(seed))
+        for g, w in zip(got, want):
+            assert g.dtype == jnp.float64
+            np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=1e-10, atol=1e-9)
+
+
+def test_equals_jtj_in_float32():
+    # the solver's own precision: the same operator up to float32 rounding
+    with jax.enable_x64(True):
+        b64 = _block()
+        v64 = _random_y(3)
+    block = jax.tree.map(lambda a: a.astype(jnp.float32) if a.dtype == jnp.float64 else a, b64)
+    want, got = _both(block, jax.tree.map(lambda a: a.astype(jnp.float32), v64))
+    for g, w in zip(got, want):
+        assert g.dtype == jnp.float32
+        scale = float(jnp.max(jnp.abs(w)))
+        np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=0, atol=1e-5 * scale)
+
+
+def test_theta_blocks_are_the_diagonal_blocks(x64):
+    # column j of the (t, k) block is the theta part of J^T J e at (t, k) when e = unit (t, k, j)
+    block = _block()
+    rel = face_rel(block)
+    got = np.asarray(jax.jit(theta_blocks)(block, rel))
+    mv = lambda th: normal_mv((jnp.zeros((T, R, C, 2)), th), block, CFG, rel)[1]  # noqa: E731
+    basis = np.eye(T * F * 4).reshape(-1, T, F, 4)
+    cols = np.asarray(jax.jit(jax.vmap(mv))(jnp.asarray(basis))).reshape(T, F, 4, T, F, 4)
+    for t in range(T):
+        for k in range(F):
+            # cols[t, k, j] is J^T J e_(t,k,j); its (t, k) part is the block's column j
+            np.testing.assert_allclose(got[t, k], cols[t, k, :, t, k].T, rtol=1e-10, atol=1e-9)
+
+
+def test_preconditioner_is_symmetric_positive_definite(x64):
+    @jax.jit
+    def forms(block, u, v):
+        M = make_preconditioner(block, CFG, face_rel(block))
+        dot = lambda a, b: sum(jnp.vdot(x, y) for x, y in zip(a, b))  # noqa: E731
+        return dot(u, M(v)), dot(M(u), v), dot(u, M(u)), dot(v, M(v))
+
+    uMv, Muv, uMu, vMv = map(float, forms(_block(), _random_y(4), _random_y(5)))
+    np.testing.assert_allclose(uMv, Muv, rtol=1e-10)
+    assert uMu > 0 and vMv > 0
+
+
+def test_preconditioner_inverts_h0_exactly(x64):
+    # no faces, no lines: J^T J is H0 (smoothness, bending, boundary, temporal with the prev link)
+    # on X and the identity pin on theta, and M is its exact inverse
+    block = _block(faces=False, lines=False)
+    assert float(jnp.sum(block.fw)) == 0.0 and float(block.tlink[0]) > 0
+    y = _random_y(6)
+
+    @jax.jit
+    def m_h(block, y):
+        rel = face_rel(block)
+        return make_preconditioner(block, CFG, rel)(normal_mv(y, block, CFG, rel))
+
+    for g, w in zip(m_h(block, y), y):
+        np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=1e-8, atol=1e-8)
