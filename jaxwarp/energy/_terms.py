@@ -136,7 +136,7 @@ def line_residual(X, block: Block):
     Since the undeformed quad reproduces l_hat exactly, n_hat . (Q_q k) = n_hat . (X_q k).
     Returns sqrt(lambda_l) n_hat . (X_q k) per quad and row, (T, R-1, C-1, K).
     """
-    return jnp.einsum("trcki,trci->trck", block.line_rows, quad_corners(X))
+    return jnp.sum(block.line_rows * quad_corners(X)[..., None, :], axis=-1)
 
 
 def residuals(y, block: Block, cfg: Config):

@@ -42,7 +42,7 @@ def identity_start(block: Block):
 
 class _Data(eqx.Module):
     block: Block
-    rel: jax.Array
+    rel: eqx.Module
     precond: eqx.Module
 
 

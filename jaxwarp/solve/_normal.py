@@ -22,7 +22,7 @@ from jaxtyping import Array, Float
 from .._config import Config
 from ..energy import Block, quad_corners
 
-__all__ = ["normal_mv", "Preconditioner", "make_preconditioner"]
+__all__ = ["FaceGeometry", "face_rel", "normal_mv", "Preconditioner", "make_preconditioner"]
 
 
 def _edge_weights(cfg: Config, dtype):
@@ -50,26 +50,62 @@ def _laplacian_1d(d, axis):
     return jnp.pad(d, lo) - jnp.pad(d, hi)
 
 
-def _face_linear(theta, rel):
-    """A_i theta: the linear part of the similarity target, (T, F, R, C, 2)."""
+class FaceGeometry(eqx.Module):
+    """What the face term's part of J^T J needs, computed once per solve.
+
+    rx, ry: u_i - u_bar_k per slot, (T, F, R, C); fw: the weights lambda_f w_k m_ki;
+    fw_sum: sum_k fw, (T, R, C); gram: sum_i fw A_i^T A_i, (T, F, 4, 4), with
+    A_i = [[rx, ry, 1, 0], [ry, -rx, 0, 1]] the similarity's Jacobian at vertex i.
+    """
+
+    rx: Float[Array, "T F R C"]
+    ry: Float[Array, "T F R C"]
+    fw: Float[Array, "T F R C"]
+    fw_sum: Float[Array, "T R C"]
+    gram: Float[Array, "T F 4 4"]
+
+
+def face_rel(block: Block) -> FaceGeometry:
+    """The `FaceGeometry` of a block."""
+    rel = (block.grid + block.dstereo)[:, None] - block.fcen[:, :, None, None, :]
+    rx, ry, w = rel[..., 0], rel[..., 1], block.fw
+    ax = (2, 3)
+    s_rr = jnp.sum(w * (rx * rx + ry * ry), axis=ax)
+    s_x = jnp.sum(w * rx, axis=ax)
+    s_y = jnp.sum(w * ry, axis=ax)
+    s_1 = jnp.sum(w, axis=ax)
+    z = jnp.zeros_like(s_1)
+    gram = jnp.stack([
+        jnp.stack([s_rr, z, s_x, s_y], -1),
+        jnp.stack([z, s_rr, s_y, -s_x], -1),
+        jnp.stack([s_x, s_y, s_1, z], -1),
+        jnp.stack([s_y, -s_x, z, s_1], -1),
+    ], -2)
+    return FaceGeometry(rx=rx, ry=ry, fw=w, fw_sum=jnp.sum(w, axis=1), gram=gram)
+
+
+def _face_force(theta, g: FaceGeometry):
+    """sum_k fw_k A_i theta_k: the pull of the similarities on the vertices, (T, R, C, 2)."""
     a, b, tx, ty = (theta[..., j][:, :, None, None] for j in range(4))
-    rx, ry = rel[..., 0], rel[..., 1]
-    return jnp.stack([a * rx + b * ry + tx, -b * rx + a * ry + ty], axis=-1)
+    fx = jnp.sum(g.fw * (a * g.rx + b * g.ry + tx), axis=1)
+    fy = jnp.sum(g.fw * (-b * g.rx + a * g.ry + ty), axis=1)
+    return jnp.stack([fx, fy], axis=-1)
 
 
-def _face_linear_t(e, rel):
-    """A_i^T e summed over vertices: (T, F, 4)."""
-    rx, ry, ex, ey = rel[..., 0], rel[..., 1], e[..., 0], e[..., 1]
+def _face_moment(X, g: FaceGeometry):
+    """sum_i fw_k A_i^T X_i: the vertices' pull on each similarity, (T, F, 4)."""
+    ex = g.fw * X[:, None, :, :, 0]
+    ey = g.fw * X[:, None, :, :, 1]
     ax = (2, 3)
     return jnp.stack([
-        jnp.sum(rx * ex + ry * ey, axis=ax), jnp.sum(ry * ex - rx * ey, axis=ax),
+        jnp.sum(g.rx * ex + g.ry * ey, axis=ax), jnp.sum(g.ry * ex - g.rx * ey, axis=ax),
         jnp.sum(ex, axis=ax), jnp.sum(ey, axis=ax),
     ], axis=-1)
 
 
-def face_rel(block: Block):
-    """u_i - u_bar_k for every slot, (T, F, R, C, 2)."""
-    return (block.grid + block.dstereo)[:, None] - block.fcen[:, :, None, None, :]
+def _small_mv(M, v):
+    """Batched 4x4 times 4-vector as elementwise ops."""
+    return jnp.stack([sum(M[..., i, j] * v[..., j] for j in range(4)) for i in range(4)], -1)
 
 
 _COH = np.array([2.0, 2.0, 1.0, 1.0])
@@ -78,7 +114,7 @@ _COH = np.array([2.0, 2.0, 1.0, 1.0])
 def normal_mv(y, block: Block, cfg: Config, rel):
     """J^T J (X, theta) for the energy of `jaxwarp.energy.residuals`, fused.
 
-    `rel` is `face_rel(block)`, computed once per solve.
+    `rel` is the block's `FaceGeometry` (`face_rel(block)`), computed once per solve.
     """
     X, theta = y
     dt = X.dtype
@@ -90,10 +126,9 @@ def normal_mv(y, block: Block, cfg: Config, rel):
     tl = block.tlink[:, None, None, None]
     d = tl * (X - jnp.concatenate([jnp.zeros_like(X[:1]), X[:-1]], axis=0))
     out = out + d - jnp.concatenate([d[1:], jnp.zeros_like(d[:1])], axis=0)
-    # faces
-    e = block.fw[..., None] * (X[:, None] - _face_linear(theta, rel))
-    out = out + jnp.sum(e, axis=1)
-    out_th = -_face_linear_t(e, rel)
+    # faces: [[diag(fw), -B], [-B^T, gram]] with B theta = sum_k fw_k A_i theta_k
+    out = out + rel.fw_sum[..., None] * X - _face_force(theta, rel)
+    out_th = _small_mv(rel.gram, theta) - _face_moment(X, rel)
     out_th = out_th.at[..., 0].add(block.fscale * theta[..., 0])
     out_th = out_th + block.fempty[..., None] * theta
     coh = jnp.asarray(_COH, dt)
@@ -101,8 +136,12 @@ def normal_mv(y, block: Block, cfg: Config, rel):
         theta - jnp.concatenate([jnp.zeros_like(theta[:1]), theta[:-1]], axis=0))
     out_th = out_th + dc - jnp.concatenate([dc[1:], jnp.zeros_like(dc[:1])], axis=0)
     # lines: rows g per quad, J^T J = sum g g^T, gathered and scattered with shifted slices
-    rho = jnp.einsum("trcki,trci->trck", block.line_rows, quad_corners(X))
-    yq = jnp.einsum("trcki,trck->trci", block.line_rows, rho)
+    # the tiny contractions unrolled into elementwise ops, which XLA fuses into one loop
+    q = quad_corners(X)
+    L = block.line_rows
+    rho = sum(L[..., i] * q[..., None, i] for i in range(8))  # (T, Rq, Cq, K)
+    yq = jnp.stack([sum(L[..., k, i] * rho[..., k] for k in range(L.shape[-2]))
+                    for i in range(8)], axis=-1)
     n = X.ndim
     def put(v, rpad, cpad):  # noqa: E306
         pad = [(0, 0)] * n
@@ -130,8 +169,7 @@ class Preconditioner(eqx.Module):
     pivot: Float[Array, "T R C 2"]  # Thomas factors of (mu + time operator), per spatial mode
     upper_scaled: Float[Array, "T R C 2"]
     theta_inv: Float[Array, "T F 4 4"]
-    fw: Float[Array, "T F R C"]
-    rel: Float[Array, "T F R C 2"]
+    rel: FaceGeometry
 
     def h0_solve(self, rX):
         """H0^{-1} rX, exactly: spatial eigenbasis, one tridiagonal solve in time per mode."""
@@ -155,13 +193,13 @@ class Preconditioner(eqx.Module):
         return jnp.einsum("trld,dcl->trcd", z, self.qc)
 
     def theta_solve(self, rth):
-        return jnp.einsum("tfij,tfj->tfi", self.theta_inv, rth)
+        return _small_mv(self.theta_inv, rth)
 
     def __call__(self, y):
         rX, rth = y
         y_th = self.theta_solve(rth)
-        zX = self.h0_solve(rX + jnp.sum(self.fw[..., None] * _face_linear(y_th, self.rel), axis=1))
-        zth = self.theta_solve(rth + _face_linear_t(self.fw[..., None] * zX[:, None], self.rel))
+        zX = self.h0_solve(rX + _face_force(y_th, self.rel))
+        zth = self.theta_solve(rth + _face_moment(zX, self.rel))
         return zX, zth
 
 
@@ -194,22 +232,10 @@ def _spatial_eigs(cfg: Config):
     return np.stack([qrx, qry]), np.stack([qcx, qcy]), mu
 
 
-def theta_blocks(block: Block, rel):
+def theta_blocks(block: Block, rel: FaceGeometry):
     """The 4x4 diagonal blocks of J^T J for the similarities, (T, F, 4, 4)."""
     w = block.fw
-    rx, ry = rel[..., 0], rel[..., 1]
-    ax = (2, 3)
-    s_rr = jnp.sum(w * (rx * rx + ry * ry), axis=ax)
-    s_x = jnp.sum(w * rx, axis=ax)
-    s_y = jnp.sum(w * ry, axis=ax)
-    s_1 = jnp.sum(w, axis=ax)
-    z = jnp.zeros_like(s_1)
-    M = jnp.stack([
-        jnp.stack([s_rr, z, s_x, s_y], -1),
-        jnp.stack([z, s_rr, s_y, -s_x], -1),
-        jnp.stack([s_x, s_y, s_1, z], -1),
-        jnp.stack([s_y, -s_x, z, s_1], -1),
-    ], -2)
+    M = rel.gram
     coh = jnp.asarray(_COH, w.dtype)
     c_next = jnp.concatenate([block.coh[1:], jnp.zeros_like(block.coh[:1])], axis=0)
     diag = (block.coh + c_next)[..., None] * coh + block.fempty[..., None]
@@ -242,5 +268,5 @@ def make_preconditioner(block: Block, cfg: Config, rel) -> Preconditioner:
     return Preconditioner(
         qr=jnp.asarray(qr, dt), qc=jnp.asarray(qc, dt), lower=lower[:, 0, 0, 0],
         pivot=pivot, upper_scaled=upper_scaled,
-        theta_inv=jnp.linalg.inv(theta_blocks(block, rel)), fw=block.fw, rel=rel,
+        theta_inv=jnp.linalg.inv(theta_blocks(block, rel)), rel=rel,
     )
