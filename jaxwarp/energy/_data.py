@@ -34,7 +34,8 @@ class FrameData:
         face_ids: (F,) track ids.
         face_boxes: (F, 4) the detector boxes as given (clipped to the frame).
         face_member: (F, R, C) in [0, 1]: how much vertex i belongs to face k's region
-            (the 2x box intersected with the subject mask).
+            (the 2x box intersected with the subject mask; the ellipse inscribed in the detector
+            box counts as mask).
         face_weight: (F,) the per-face weight w_k = tanh(2 r_k / r_max) of Eq. face_term.
         face_centre: (F, 2) the centre u_bar_k of the face's region on the stereographic mesh; the
             similarity is written about it.
@@ -158,7 +159,14 @@ def frame_data(cfg: Config, focal: float, faces=None, mask=None, lines=None) -> 
         mask = np.asarray(mask)
         if mask.shape != (H, W):
             raise ValueError(f"mask must be (H, W) = {(H, W)}, got {mask.shape}")
-        ii = cv2.integral(mask.astype(np.uint8)).astype(np.float64)
+        # The ellipse inscribed in the detector box is face: fill it into the mask, so that holes
+        # a segmenter leaves inside a face (eyes, glasses) do not punch holes in its region.
+        mask = np.ascontiguousarray(mask, dtype=np.uint8)
+        for _, x0, y0, x1, y1 in boxes:
+            centre = (int(round(4 * (x0 + x1) / 2 - 2)), int(round(4 * (y0 + y1) / 2 - 2)))
+            axes = (int(round(4 * (x1 - x0) / 2)), int(round(4 * (y1 - y0) / 2)))
+            cv2.ellipse(mask, centre, axes, 0, 0, 360, 1, -1, lineType=cv2.LINE_8, shift=2)
+        ii = cv2.integral(mask).astype(np.float64)
     r_max = 0.5 * math.hypot(W, H)
     ids, kept, members, weights, centres = [], [], [], [], []
     for box in boxes:
