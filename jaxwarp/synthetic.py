@@ -23,6 +23,7 @@ from importlib import resources
 import cv2
 import numpy as np
 
+from .energy._lines import clip_segment
 from .projection import focal_from_fov, stereographic_points
 
 __all__ = ["Scene", "make_scene", "face_texture", "sphere_silhouette", "cap_landmarks"]
@@ -302,26 +303,6 @@ def _wall_segments_q(wall: _Wall, height: int, width: int, zoom: float) -> tuple
     return shorts, longs
 
 
-def _clip_segment(seg, width: int, height: int):
-    """Liang-Barsky clip of a segment to [0, W] x [0, H]; None when outside."""
-    x0, y0, x1, y1 = seg
-    dx, dy = x1 - x0, y1 - y0
-    t0, t1 = 0.0, 1.0
-    for p, q in ((-dx, x0), (dx, width - x0), (-dy, y0), (dy, height - y0)):
-        if p == 0:
-            if q < 0:
-                return None
-            continue
-        r = q / p
-        if p < 0:
-            t0 = max(t0, r)
-        else:
-            t1 = min(t1, r)
-    if t1 - t0 <= 1e-12:
-        return None
-    return (x0 + t0 * dx, y0 + t0 * dy, x0 + t1 * dx, y0 + t1 * dy)
-
-
 def _to_image(seg, zoom: float, height: int, width: int):
     cx, cy = width / 2.0, height / 2.0
     x0, y0, x1, y1 = seg
@@ -517,7 +498,7 @@ def make_scene(
         segs, samples = [], []
         for is_long, group in ((False, shorts), (True, longs)):
             for seg_q in group:
-                seg = _clip_segment(_to_image(seg_q, float(zooms[n]), height, width), width, height)
+                seg = clip_segment(_to_image(seg_q, float(zooms[n]), height, width), width, height)
                 if seg is None:
                     continue
                 segs.extend(_visible_pieces(seg, occluded, min_length=max(6.0, 10.0 * scale)))

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["split_segments", "bilinear_weights"]
+__all__ = ["split_segments", "bilinear_weights", "clip_segment"]
 
 
 def bilinear_weights(s: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -18,11 +18,13 @@ def bilinear_weights(s: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.stack([(1 - s) * (1 - t), s * (1 - t), (1 - s) * t, s * t], axis=-1)
 
 
-def _clip_segment(p0, p1, width, height):
-    """Liang-Barsky clip of a segment to [0, W] x [0, H]; None when nothing is left."""
-    d = p1 - p0
+def clip_segment(seg, width: float, height: float):
+    """Liang-Barsky clip of a segment (x0, y0, x1, y1) to [0, W] x [0, H]; None when nothing is
+    left (or only a point)."""
+    x0, y0, x1, y1 = (float(v) for v in seg)
+    dx, dy = x1 - x0, y1 - y0
     t0, t1 = 0.0, 1.0
-    for p, q in ((-d[0], p0[0]), (d[0], width - p0[0]), (-d[1], p0[1]), (d[1], height - p0[1])):
+    for p, q in ((-dx, x0), (dx, width - x0), (-dy, y0), (dy, height - y0)):
         if p == 0:
             if q < 0:
                 return None
@@ -32,9 +34,9 @@ def _clip_segment(p0, p1, width, height):
             t0 = max(t0, r)
         else:
             t1 = min(t1, r)
-        if t0 > t1:
-            return None
-    return p0 + t0 * d, p0 + t1 * d
+    if t1 - t0 <= 1e-12:
+        return None
+    return (x0 + t0 * dx, y0 + t0 * dy, x0 + t1 * dx, y0 + t1 * dy)
 
 
 def split_segments(segments: np.ndarray, height: int, width: int, rows: int, cols: int,
@@ -52,10 +54,10 @@ def split_segments(segments: np.ndarray, height: int, width: int, rows: int, col
     for x0, y0, x1, y1 in segments:
         if not np.all(np.isfinite([x0, y0, x1, y1])):
             raise ValueError(f"line segment has non-finite coordinates: {(x0, y0, x1, y1)}")
-        clipped = _clip_segment(np.array([x0, y0]), np.array([x1, y1]), width, height)
+        clipped = clip_segment((x0, y0, x1, y1), width, height)
         if clipped is None:
             continue
-        a, b = clipped
+        a, b = np.array(clipped[:2]), np.array(clipped[2:])
         d = b - a
         length = float(np.hypot(*d))
         if length < min_length:
