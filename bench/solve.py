@@ -4,7 +4,8 @@ For N frames at 1024x768 with two faces 260 px across moving toward the corners 
 lines (bench/_problems.py), at the `paper` mesh (33x25) and the `default` mesh:
 - compile time (first call minus a steady call) and steady ms per frame (median of repeats);
 - the largest vertex error against a float64 reference of the same energy: a direct sparse solve
-  of the normal equations where it fits (the assembled energy), else our PCG in float64 to 1e-9 px;
+  of the normal equations of the assembled energy at N = 30, else our PCG in float64 to 1e-9 px
+  (itself checked against the direct solve in tests/test_solve_direct_reference.py);
 - SciPy's LSMR (the paper's solver) on the same assembled energy, with scaled columns, run to
   atol = btol = 1e-10: time and vertex error.
 
@@ -61,19 +62,18 @@ def timed_solve(block, cfg, repeats):
 
 
 def reference(block32, cfg, n, direct_ok):
-    """float64 optimum: direct sparse solve, or our PCG in float64 to 1e-9 px."""
+    """float64 optimum: direct sparse solve (small N), or our PCG in float64 to 1e-9 px."""
     if direct_ok:
         import scipy.sparse.linalg as spl
 
         A, b = assemble(block32, cfg)
-        t0 = time.perf_counter()
         y = spl.spsolve((A.T @ A).tocsc(), A.T @ b)
         X, _ = unflatten(y, block32)
-        return X[:n], "direct", (A, b), time.perf_counter() - t0
+        return X[:n], "direct"
     b64 = jax.tree.map(lambda a: a.astype(jnp.float64) if a.dtype == jnp.float32 else a, block32)
     cfg64 = cfg.replace(tol_px=1e-9, max_iters=4000)
     sol = solve_block(b64, identity_start(b64), cfg64)
-    return np.asarray(sol.X)[:n], "pcg-f64", None, None
+    return np.asarray(sol.X)[:n], "pcg-f64"
 
 
 def lsmr_scaled(A, b, block, n):
@@ -108,12 +108,11 @@ def main():
             block = build(cfg, data, jnp.float32)
             sol, compile_s, steady, _ = timed_solve(block, cfg, args.repeats)
             X = np.asarray(sol.X, np.float64)[:n]
-            direct_ok = preset == "paper" and n <= 300
-            Xref, kind, Ab, _ = reference(block, cfg, n, direct_ok)
+            Xref, kind = reference(block, cfg, n, direct_ok=n <= 30)
             err = float(np.abs(X - Xref).max())
             lsmr_cols = "–", "–", "–", "–"
-            if Ab is not None and not args.no_lsmr:
-                Xl, dt_l, it = lsmr_scaled(*Ab, block, n)
+            if preset == "paper" and n <= 300 and not args.no_lsmr:
+                Xl, dt_l, it = lsmr_scaled(*assemble(block, cfg), block, n)
                 err_l = float(np.abs(Xl - Xref).max())
                 lsmr_cols = (f"{1e3 * dt_l / n:.1f}", f"{err_l:.4f}", str(it),
                              f"{dt_l / steady:.1f}x")
