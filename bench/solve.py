@@ -4,7 +4,8 @@ For N frames at 1024x768 with two faces 260 px across moving toward the corners 
 lines (bench/_problems.py), at the `paper` mesh (33x25) and the `default` mesh:
 - compile time (first call minus a steady call) and steady ms per frame (median of repeats);
 - the largest vertex error against a float64 reference of the same energy: a direct sparse solve
-  of the normal equations of the assembled energy at N = 30, else our PCG in float64 to 1e-9 px
+  of the normal equations of the assembled energy (paper mesh, N = 30), else our PCG in float64
+  to 1e-9 px
   (itself checked against the direct solve in tests/test_solve_direct_reference.py);
 - SciPy's LSMR (the paper's solver) on the same assembled energy, with scaled columns, run to
   atol = btol = 1e-10: time and vertex error.
@@ -95,6 +96,7 @@ def main():
     ap.add_argument("--sizes", type=int, nargs="*", default=None)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--no-lsmr", action="store_true")
+    ap.add_argument("--presets", nargs="*", default=["paper", "default"])
     args = ap.parse_args()
     sizes = args.sizes or ([30, 100] if args.quick else [30, 100, 300, 1000])
     print(f"# bench/solve.py  ({platform.processor() or platform.machine()}, "
@@ -102,13 +104,13 @@ def main():
     print("| mesh | N | compile s | solve ms/frame (median) | error vs f64 ref px | ref |"
           " LSMR scaled ms/frame | LSMR error px | LSMR iters | speed-up |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for preset in ("paper", "default"):
+    for preset in args.presets:
         for n in sizes:
             cfg, data = problem(n, preset)
             block = build(cfg, data, jnp.float32)
             sol, compile_s, steady, _ = timed_solve(block, cfg, args.repeats)
             X = np.asarray(sol.X, np.float64)[:n]
-            Xref, kind = reference(block, cfg, n, direct_ok=n <= 30)
+            Xref, kind = reference(block, cfg, n, direct_ok=preset == "paper" and n <= 30)
             err = float(np.abs(X - Xref).max())
             lsmr_cols = "–", "–", "–", "–"
             if preset == "paper" and n <= 300 and not args.no_lsmr:
