@@ -39,6 +39,23 @@ def clip_segment(seg, width: float, height: float):
     return (x0 + t0 * dx, y0 + t0 * dy, x0 + t1 * dx, y0 + t1 * dy)
 
 
+def _clip_many(seg: np.ndarray, width: float, height: float):
+    """Vectorised Liang-Barsky: parameters (t0, t1) of every segment's part inside the frame."""
+    p0, d = seg[:, :2], seg[:, 2:] - seg[:, :2]
+    t0 = np.zeros(len(seg))
+    t1 = np.ones(len(seg))
+    inside = np.ones(len(seg), bool)
+    for p, q in ((-d[:, 0], p0[:, 0]), (d[:, 0], width - p0[:, 0]),
+                 (-d[:, 1], p0[:, 1]), (d[:, 1], height - p0[:, 1])):
+        zero = p == 0
+        inside &= ~(zero & (q < 0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(zero, 0.0, q / np.where(zero, 1.0, p))
+        t0 = np.where(~zero & (p < 0), np.maximum(t0, r), t0)
+        t1 = np.where(~zero & (p > 0), np.minimum(t1, r), t1)
+    return t0, t1, inside & (t1 - t0 > 1e-12)
+
+
 def split_segments(segments: np.ndarray, height: int, width: int, rows: int, cols: int,
                    min_length: float = 1e-6):
     """Split segments (L, 4) `x0, y0, x1, y1` at the grid's quads.
@@ -46,43 +63,42 @@ def split_segments(segments: np.ndarray, height: int, width: int, rows: int, col
     Returns `(quad, coef, normal)`: quad (S, 2) int (r, c) of each piece's quad, coef (S, 4) the
     bilinear coefficient differences k_{l,q}, normal (S, 2) the unit normal of the whole input
     segment (the direction of l_hat, turned by 90 degrees). Pieces shorter than `min_length` px
-    are dropped. Segments are clipped to the frame first.
+    are dropped. Segments are clipped to the frame first. Vectorised over segments and pieces.
     """
-    segments = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+    seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+    bad = ~np.all(np.isfinite(seg), axis=1)
+    if np.any(bad):
+        raise ValueError(f"line segment has non-finite coordinates: {tuple(seg[bad][0])}")
+    empty = np.zeros((0, 2), np.int32), np.zeros((0, 4)), np.zeros((0, 2))
+    if not len(seg):
+        return empty
     hx, hy = width / (cols - 1), height / (rows - 1)
-    quads, coefs, normals = [], [], []
-    for x0, y0, x1, y1 in segments:
-        if not np.all(np.isfinite([x0, y0, x1, y1])):
-            raise ValueError(f"line segment has non-finite coordinates: {(x0, y0, x1, y1)}")
-        clipped = clip_segment((x0, y0, x1, y1), width, height)
-        if clipped is None:
-            continue
-        a, b = np.array(clipped[:2]), np.array(clipped[2:])
-        d = b - a
-        length = float(np.hypot(*d))
-        if length < min_length:
-            continue
-        normal = np.array([-d[1], d[0]]) / length
-        ts = [0.0, 1.0]
-        if d[0] != 0:
-            cs = np.arange(cols) * hx
-            ts.extend(((cs - a[0]) / d[0]).tolist())
-        if d[1] != 0:
-            rs = np.arange(rows) * hy
-            ts.extend(((rs - a[1]) / d[1]).tolist())
-        ts = np.unique(np.clip(np.array(ts), 0.0, 1.0))
-        for ta, tb in zip(ts[:-1], ts[1:]):
-            if (tb - ta) * length < min_length:
-                continue
-            mid = a + 0.5 * (ta + tb) * d
-            c = int(np.clip(np.floor(mid[0] / hx), 0, cols - 2))
-            r = int(np.clip(np.floor(mid[1] / hy), 0, rows - 2))
-            pa, pb = a + ta * d, a + tb * d
-            wa = bilinear_weights(pa[0] / hx - c, pa[1] / hy - r)
-            wb = bilinear_weights(pb[0] / hx - c, pb[1] / hy - r)
-            quads.append((r, c))
-            coefs.append(wb - wa)
-            normals.append(normal)
-    if not quads:
-        return np.zeros((0, 2), np.int32), np.zeros((0, 4)), np.zeros((0, 2))
-    return np.array(quads, np.int32), np.array(coefs), np.array(normals)
+    t0, t1, keep = _clip_many(seg, width, height)
+    p0, d0 = seg[:, :2], seg[:, 2:] - seg[:, :2]
+    a = p0 + t0[:, None] * d0
+    d = (t1 - t0)[:, None] * d0
+    length = np.hypot(d[:, 0], d[:, 1])
+    keep &= length >= min_length
+    a, d, length = a[keep], d[keep], length[keep]
+    if not len(a):
+        return empty
+    normal = np.stack([-d[:, 1], d[:, 0]], axis=1) / length[:, None]
+    # parameters where the segment crosses the grid's vertical and horizontal lines
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tx = (np.arange(cols) * hx - a[:, :1]) / d[:, :1]
+        ty = (np.arange(rows) * hy - a[:, 1:]) / d[:, 1:]
+    ts = np.concatenate([np.zeros((len(a), 1)), tx, ty, np.ones((len(a), 1))], axis=1)
+    ts = np.sort(np.clip(np.nan_to_num(ts, nan=1.0, posinf=1.0, neginf=1.0), 0.0, 1.0), axis=1)
+    ta, tb = ts[:, :-1], ts[:, 1:]
+    piece = (tb - ta) * length[:, None] >= min_length
+    li, pj = np.nonzero(piece)  # segment-major order, pieces along each segment
+    ta, tb = ta[li, pj], tb[li, pj]
+    aa, dd = a[li], d[li]
+    mid = aa + (0.5 * (ta + tb))[:, None] * dd
+    c = np.clip(np.floor(mid[:, 0] / hx), 0, cols - 2).astype(np.int32)
+    r = np.clip(np.floor(mid[:, 1] / hy), 0, rows - 2).astype(np.int32)
+    pa = aa + ta[:, None] * dd
+    pb = aa + tb[:, None] * dd
+    wa = bilinear_weights(pa[:, 0] / hx - c, pa[:, 1] / hy - r)
+    wb = bilinear_weights(pb[:, 0] / hx - c, pb[:, 1] / hy - r)
+    return np.stack([r, c], axis=1), wb - wa, normal[li]
