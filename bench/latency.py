@@ -1,0 +1,523 @@
+"""How much quality does a short lookahead cost? Every mode against ground truth, at 640x480.
+
+    python bench/latency.py            # the full comparison, N = 40 (24 min on 2 cores at load 5)
+    python bench/latency.py --quick    # small N, a few configurations (< 3 min)
+
+Scenes (`jaxwarp.synthetic.make_scene`, exact ground truth, the default preset's 65 x 49 mesh):
+
+- `enter`: heads that enter quickly from the frame corners (a clip whose heads leave through the
+  corners, played backwards: every array of the ground truth is reversed with it) and whose boxes
+  drop out for two frames about every 20 frames (`drop_boxes=True`);
+- `drops` (`--scenes enter,drops`; not in the default run, which would then take ~40 min): heads
+  moving from the centre toward the corners, with dropped boxes.
+
+Methods: per_frame (Shih et al. 2019, no temporal terms), shih-fir (per_frame meshes through the
+7-tap binomial FIR of `jaxwarp.baselines`, 3 frames of delay), sequential with K lookahead frames
+(Eq. temporal_term_seq plus K frames), window with P past and K lookahead frames, and full.
+
+Per method: face error (the ratio of `jaxwarp.metrics.face_error`; overall, and over the head-frames
+whose box was dropped), line bend p95 (px), wobble p99 (px), the lookahead latency in frames and in
+ms at 30 fps (the compute time comes on top), the compute ms per frame (the median over the frames
+of a streaming run, compiles excluded; for full the whole solve / N, second run), and the largest
+and the median vertex distance from the full solution (px).
+
+Writes bench/results/latency.md, latency.png and latency.json (`--quick`: latency_quick.*).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+import jax  # noqa: E402
+
+import jaxwarp  # noqa: E402
+from jaxwarp import metrics  # noqa: E402
+from jaxwarp.baselines import fir_filter_meshes, fir_taps  # noqa: E402
+from jaxwarp.solve import StreamingSolver  # noqa: E402
+from jaxwarp.solve._core import solve_block  # noqa: E402
+from jaxwarp.synthetic import make_scene  # noqa: E402
+
+RESULTS = os.path.join(ROOT, "bench", "results")
+
+
+def git_commit() -> str:
+    """The repository's HEAD commit (short), with "+dirty" when jaxwarp/ has local changes."""
+    import subprocess as sp
+
+    try:
+        head = sp.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                      text=True).stdout.strip()
+        dirty = sp.run(["git", "status", "--porcelain", "--", "jaxwarp"], cwd=ROOT,
+                       capture_output=True, text=True).stdout.strip()
+        return (head or "unknown") + ("+dirty" if dirty else "")
+    except OSError:
+        return "unknown"
+FPS = 30.0
+FULL_GRID = dict(
+    sequential=(0, 2, 4, 8, 16),
+    window_p=(4, 8, 16),
+    window_k=(2, 4, 8, 16),
+)
+QUICK_GRID = dict(sequential=(0, 4), window_p=(4,), window_k=(2, 8))
+
+
+# ------------------------------------------------------------------------------------------------
+# scenes
+# ------------------------------------------------------------------------------------------------
+
+
+def reversed_scene(sc):
+    """The same clip played backwards (every per-frame array of the ground truth reversed)."""
+    rev = lambda a: a[::-1].copy() if isinstance(a, np.ndarray) else list(a)[::-1]  # noqa: E731
+    focal = sc.focal if np.ndim(sc.focal) == 0 else rev(np.asarray(sc.focal))
+    return dataclasses.replace(
+        sc, frames=rev(sc.frames), focal=focal, faces=rev(sc.faces), masks=rev(sc.masks),
+        lines=rev(sc.lines), landmarks=rev(sc.landmarks), stereo_landmarks=rev(sc.stereo_landmarks),
+        head_radius=rev(sc.head_radius), head_centres=rev(sc.head_centres), visible=rev(sc.visible),
+        line_points=rev(sc.line_points), head_positions=rev(sc.head_positions))
+
+
+def make_scenes(n: int, names=("enter",)) -> dict:
+    # motion 1.7: the heads pass the corners (frac up to 1.24 of the way from the centre to the
+    # corner) at about 8 px/frame at N = 48; played backwards they come in through the corners.
+    out = {}
+    if "enter" in names:
+        out["enter"] = reversed_scene(make_scene(640, 480, n, heads=3, motion=1.7, drop_boxes=True,
+                                                 seed=2))
+    if "drops" in names:
+        out["drops"] = make_scene(640, 480, n, heads=3, motion=1.0, drop_boxes=True, seed=1)
+    return out
+
+
+def dropped_mask(sc) -> np.ndarray:
+    """(N, K) head-frames whose head is in view but has no box (a dropped detection)."""
+    present = np.zeros_like(sc.visible)
+    for n, boxes in enumerate(sc.faces):
+        for tid, *_ in boxes:
+            present[n, tid] = True
+    return sc.visible & ~present
+
+
+def no_lines(fd):
+    """The frame data without line pieces (per_frame ignores lines; see the report's bug note)."""
+    return dataclasses.replace(fd, line_quad=np.zeros((0, 2), fd.line_quad.dtype),
+                               line_coef=np.zeros((0, 4)), line_normal=np.zeros((0, 2)))
+
+
+# ------------------------------------------------------------------------------------------------
+# methods
+# ------------------------------------------------------------------------------------------------
+
+
+def run_stream(cfg, data, mode, past, lookahead):
+    """Stream the frames through a StreamingSolver; (meshes, per-emitted-frame seconds, compiles)."""
+    c0 = solve_block._cache_size()
+    st = StreamingSolver(cfg, mode=mode, past=past, lookahead=lookahead, keep_meshes=True)
+    per_frame = []
+    for fd in data:
+        t = time.perf_counter()
+        out = st.push(fd)
+        dt = time.perf_counter() - t
+        per_frame.extend([dt / max(len(out), 1)] * len(out))
+    t = time.perf_counter()
+    out = st.finish()
+    dt = time.perf_counter() - t
+    per_frame.extend([dt / max(len(out), 1)] * len(out))
+    meshes = np.stack([st._meshes[i] for i in range(len(data))])
+    return meshes, per_frame, solve_block._cache_size() - c0, st.converged
+
+
+def run_full(cfg, data):
+    c0 = solve_block._cache_size()
+    sol = jaxwarp.solve_meshes(cfg, data, mode="full")  # compiles (first time at this size)
+    t = time.perf_counter()
+    sol = jaxwarp.solve_meshes(cfg, data, mode="full")
+    dt = time.perf_counter() - t
+    return sol.meshes, [dt / len(data)] * len(data), solve_block._cache_size() - c0, sol.converged
+
+
+def methods(grid):
+    yield "per_frame", "per_frame", 0, 0
+    yield "shih-fir", "shih-fir", 0, 0
+    for k in grid["sequential"]:
+        yield f"sequential K={k}", "sequential", 0, k
+    for p in grid["window_p"]:
+        for k in grid["window_k"]:
+            yield f"window P={p} K={k}", "window", p, k
+    yield "full", "full", 0, 0
+
+
+def latency_frames(mode, k, n):
+    if mode == "full":
+        return n - 1  # the whole clip must be in before the first frame comes out
+    if mode == "shih-fir":
+        return fir_taps(None).size // 2
+    return k if mode in ("sequential", "window") else 0
+
+
+def scores(meshes, sc, dropped, full_meshes):
+    ev = metrics.evaluate(meshes, sc)
+    fe = ev["details"]["face_error"]
+    w, p = fe["warped"], fe["perspective"]
+    fe_drop = float(np.nansum(w[dropped]) / np.nansum(p[dropped])) if dropped.any() else np.nan
+    out = dict(face_error=ev["face_error"], face_error_dropped=fe_drop, line_bend_p95=ev["line_bend"],
+               wobble_p99=ev["wobble"])
+    if full_meshes is not None:
+        d = np.linalg.norm(meshes - full_meshes, axis=-1)
+        out.update(vs_full_max=float(d.max()), vs_full_median=float(np.median(d)))
+    return out
+
+
+def run_scene(name, sc, grid, log):
+    cfg = jaxwarp.make_config("default", height=sc.height, width=sc.width)
+    data = [jaxwarp.frame_data(cfg, sc.focal_at(i), sc.faces[i], sc.masks[i], sc.lines[i])
+            for i in range(sc.n_frames)]
+    dropped = dropped_mask(sc)
+    n = sc.n_frames
+    log(f"scene {name}: {n} frames {sc.width}x{sc.height}, mesh {cfg.cols}x{cfg.rows}, "
+        f"{int(sc.visible.sum())} visible head-frames, {int(dropped.sum())} with the box dropped")
+    full_meshes, t_full, comp, ok = run_full(cfg, data)
+    rows = []
+    per_frame_cache = None
+    for label, mode, p, k in methods(grid):
+        t0 = time.perf_counter()
+        if mode == "full":
+            meshes, times, compiles, conv = full_meshes, t_full, comp, ok
+        elif mode in ("per_frame", "shih-fir"):
+            if per_frame_cache is None:
+                per_frame_cache = run_stream(cfg, [no_lines(fd) for fd in data], "per_frame", 0, 0)
+            meshes, times, compiles, conv = per_frame_cache
+            if mode == "shih-fir":
+                t = time.perf_counter()
+                meshes = fir_filter_meshes(meshes)
+                fir_ms = (time.perf_counter() - t) / n
+                times = [x + fir_ms for x in times]
+                compiles = 0
+        else:
+            meshes, times, compiles, conv = run_stream(cfg, data, mode, p, k)
+        lat = latency_frames(mode, k, n)
+        ms = 1e3 * statistics.median(times)
+        row = dict(scene=name, method=label, mode=mode, P=p, K=k, latency_frames=lat,
+                   latency_ms=1e3 * lat / FPS, compute_ms=ms, compute_ms_mean=1e3 * float(np.mean(times)),
+                   compiles=compiles, converged=bool(conv),
+                   **scores(meshes, sc, dropped, full_meshes))
+        rows.append(row)
+        log(f"  {label:22s} face {row['face_error']:.3f} (dropped {row['face_error_dropped']:.3f}) "
+            f"bend {row['line_bend_p95']:.3f} wobble {row['wobble_p99']:.4f} "
+            f"|d full| max {row['vs_full_max']:.2f} med {row['vs_full_median']:.2f} px  "
+            f"{ms:.0f} ms/frame  compiles {compiles}  [{time.perf_counter() - t0:.0f} s, "
+            f"load {os.getloadavg()[0]:.1f}]")
+    return rows
+
+
+# ------------------------------------------------------------------------------------------------
+# --extra: a forecast of the faces over a longer horizon than the real lookahead (bench-side)
+# ------------------------------------------------------------------------------------------------
+
+
+def forecast_boxes(faces, m, h):
+    """Frame m's boxes moved on by h frames at the velocity between frames m - 1 and m (0 for a
+    track not in both)."""
+    prev = {b[0]: np.array(b[1:]) for b in faces[m - 1]} if m > 0 else {}
+    out = []
+    for tid, *box in faces[m]:
+        box = np.array(box)
+        v = box - prev[tid] if tid in prev else np.zeros(4)
+        out.append((tid, *(box + h * v)))
+    return out
+
+
+def run_forecast(cfg, sc, data, K, H):
+    """Sequential with K real lookahead frames and H forecast frames after them.
+
+    Frame n is solved with frames n .. m = min(n + K, N - 1) (real) and H virtual frames m + 1 ..
+    m + H whose faces are frame m's boxes moved on at constant velocity (regions: the 2x boxes,
+    no mask; lines: frame m's). Frame n - 1 is held at its emitted mesh, as in sequential. The
+    block has a fixed T = K + H + 1 (fewer real frames near the end: more forecast ones).
+    Returns (meshes, per-frame seconds, compiles, converged)."""
+    import jax.numpy as jnp
+
+    from jaxwarp.energy import bucket, rows_bucket, stack_block
+    from jaxwarp.solve._core import identity_start
+    from jaxwarp.solve._modes import SlotAssigner
+
+    n_frames = len(data)
+    assigner = SlotAssigner()
+    slots = [assigner.assign(fd.face_ids.tolist()) for fd in data]
+    T = K + H + 1
+    grid = jaxwarp.projection.uniform_grid(cfg.height, cfg.width, cfg.rows, cfg.cols)
+    F, Kr = 2, 1
+    c0 = solve_block._cache_size()
+    meshes, times, ok = [], [], True
+    prev = None  # (X, theta, slots) of frame n - 1
+    warm = None
+    for n in range(n_frames):
+        t = time.perf_counter()
+        m = min(n + K, n_frames - 1)
+        frames = data[n:m + 1]
+        fslots = slots[n:m + 1]
+        for h in range(1, T - len(frames) + 1):
+            fb = forecast_boxes(sc.faces, m, h)
+            fd = jaxwarp.frame_data(cfg, sc.focal_at(m), fb, None, sc.lines[m])
+            frames.append(fd)
+            fslots.append({tid: slots[m][tid] for tid in fd.face_ids.tolist()})
+        F = max(F, bucket(max([max(d.values(), default=-1) + 1 for d in fslots] + [0]), 2))
+        Kr = max(Kr, rows_bucket(frames))
+        kw = {}
+        if prev is not None:
+            th = np.tile([1.0, 0, 0, 0], (F, 1))
+            th[: prev[1].shape[0]] = prev[1][:F]
+            kw = dict(prev_x=prev[0], prev_theta=th, prev_tracks=prev[2])
+        block = stack_block(cfg, frames, fslots, T, F, Kr, **kw)
+        y0 = identity_start(block)
+        if warm is not None:
+            X0, th0 = np.array(y0[0]), np.array(y0[1])
+            X0[:-1] = warm[0][1:]
+            X0[-1] = warm[0][-1]
+            k = min(F, warm[1].shape[1])
+            th0[:-1, :k] = warm[1][1:, :k]
+            y0 = (jnp.asarray(X0), jnp.asarray(th0))
+        sol = solve_block(block, y0, cfg)
+        X, theta = np.asarray(sol.X, np.float64), np.asarray(sol.theta, np.float64)
+        ok &= bool(sol.ok)
+        warm = (X, theta)
+        prev = (X[0], theta[0], slots[n])
+        meshes.append(grid + X[0])
+        times.append(time.perf_counter() - t)
+    return np.stack(meshes), times, solve_block._cache_size() - c0, ok
+
+
+EXTRA = ((0, 0), (2, 0), (0, 4), (2, 4), (2, 6), (4, 4))  # (K, H); H = 0 checks the loop
+
+
+def run_extra(rows, n, names, log):
+    """Forecast rows for the scenes in rows; H = 0 must reproduce the library's sequential."""
+    out = []
+    for name, sc in make_scenes(n, names).items():
+        cfg = jaxwarp.make_config("default", height=sc.height, width=sc.width)
+        data = [jaxwarp.frame_data(cfg, sc.focal_at(i), sc.faces[i], sc.masks[i], sc.lines[i])
+                for i in range(sc.n_frames)]
+        full_meshes = jaxwarp.solve_meshes(cfg, data, mode="full").meshes
+        dropped = dropped_mask(sc)
+        for K, H in EXTRA:
+            meshes, times, compiles, conv = run_forecast(cfg, sc, data, K, H)
+            label = f"sequential K={K} + forecast {H}" if H else f"sequential K={K} (bench loop)"
+            row = dict(scene=name, method=label, mode="forecast", P=0, K=K, H=H, latency_frames=K,
+                       latency_ms=1e3 * K / FPS, compute_ms=1e3 * statistics.median(times),
+                       compute_ms_mean=1e3 * float(np.mean(times)), compiles=compiles,
+                       converged=bool(conv), **scores(meshes, sc, dropped, full_meshes))
+            ref = next((r for r in rows if r["scene"] == name and r["mode"] == "sequential"
+                        and r["K"] == K), None)
+            log(f"  {label:30s} face {row['face_error']:.3f} (dropped {row['face_error_dropped']:.3f}) "
+                f"bend {row['line_bend_p95']:.3f} wobble {row['wobble_p99']:.4f} |d full| max "
+                f"{row['vs_full_max']:.2f} med {row['vs_full_median']:.2f}  {row['compute_ms']:.0f} "
+                f"ms/frame" + (f"  [library sequential K={K}: face {ref['face_error']:.3f} wobble "
+                               f"{ref['wobble_p99']:.4f}]" if ref and not H else ""))
+            out.append(row)
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# output
+# ------------------------------------------------------------------------------------------------
+
+
+def fmt(v, spec):
+    return "–" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
+
+
+def table(rows) -> str:
+    head = ("| scene | method | latency (frames) | latency @30 fps (ms) | face error | face error, dropped "
+            "boxes | line bend p95 (px) | wobble p99 (px) | compute (ms/frame) | max / median "
+            "vertex diff from full (px) |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for r in rows:
+        lat = f"{r['latency_frames']} (clip)" if r["mode"] == "full" else str(r["latency_frames"])
+        latms = "whole clip" if r["mode"] == "full" else fmt(r["latency_ms"], ".0f")
+        lines.append(
+            f"| {r['scene']} | {r['method']} | {lat} | {latms} | {fmt(r['face_error'], '.3f')} | "
+            f"{fmt(r['face_error_dropped'], '.3f')} | {fmt(r['line_bend_p95'], '.3f')} | "
+            f"{fmt(r['wobble_p99'], '.4f')} | {fmt(r['compute_ms'], '.0f')} | "
+            f"{fmt(r['vs_full_max'], '.2f')} / {fmt(r['vs_full_median'], '.2f')} |")
+    return "\n".join(lines)
+
+
+def verdict(rows) -> list[str]:
+    """The target: some window with K <= 8 (sequential is the window with P = 0) within 10 % of full
+    on face error and wobble, at >= 30 fps of compute."""
+    out = []
+    for scene in dict.fromkeys(r["scene"] for r in rows):
+        rs = [r for r in rows if r["scene"] == scene]
+        full = next(r for r in rs if r["mode"] == "full")
+        cand = [r for r in rs if r["mode"] in ("window", "sequential") and r["K"] <= 8]
+        rel = lambda r: (r["face_error"] / full["face_error"] - 1, r["wobble_p99"] / full["wobble_p99"] - 1)  # noqa: E731
+        desc = lambda r: (f"{r['method']} ({rel(r)[0]:+.1%} face, {rel(r)[1]:+.1%} wobble, "  # noqa: E731
+                          f"{r['compute_ms']:.0f} ms/frame)")
+        good = [r for r in cand if max(rel(r)) <= 0.10]
+        fast = [r for r in good if r["compute_ms"] <= 1e3 / 30]
+        line = (f"- **{scene}**: full has face error {full['face_error']:.3f} and wobble p99 "
+                f"{full['wobble_p99']:.4f} px. ")
+        if good:
+            line += "Within 10 % of full on both: " + ", ".join(desc(r) for r in good) + ". "
+        else:
+            best = min(cand, key=lambda r: max(rel(r)))
+            line += f"None with K <= 8 is within 10 % of full on both; the closest is {desc(best)}. "
+        free = [r for r in cand if r["mode"] == "window"]
+        if free:
+            best = min(free, key=lambda r: max(rel(r)))
+            line += (f"With free past frames (P >= 4) the best is {desc(best)}: the wobble is what "
+                     f"misses. ")
+        fc = [r for r in rs if r["mode"] == "forecast" and r.get("H")]
+        if fc:
+            line += "Forecast (bench-side): " + ", ".join(desc(r) for r in fc) + ". "
+        line += ("**Target met** (also >= 30 fps of compute)." if fast else
+                 "**Target missed on speed**: none of them runs at >= 30 fps of compute "
+                 "(33 ms/frame)." if good else "**Target missed.**")
+        out.append(line)
+    return out
+
+
+def plot(rows, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenes = list(dict.fromkeys(r["scene"] for r in rows))
+    keys = [("face_error", "face error (ratio to input, lower is better)"),
+            ("wobble_p99", "wobble p99 (px)"), ("line_bend_p95", "line bend p95 (px)")]
+    fig, axes = plt.subplots(len(scenes), len(keys), figsize=(5.2 * len(keys), 3.9 * len(scenes)),
+                             squeeze=False)
+    for si, scene in enumerate(scenes):
+        rs = [r for r in rows if r["scene"] == scene]
+        full = next(r for r in rs if r["mode"] == "full")
+        fams = {}
+        for r in rs:
+            if r["mode"] == "sequential":
+                fams.setdefault("sequential (P=0)", []).append(r)
+            elif r["mode"] == "window":
+                fams.setdefault(f"window P={r['P']}", []).append(r)
+        for ki, (key, label) in enumerate(keys):
+            ax = axes[si, ki]
+            for fam, fr in fams.items():
+                fr = sorted(fr, key=lambda r: r["latency_ms"])
+                ax.plot([r["latency_ms"] for r in fr], [r[key] for r in fr], "o-", label=fam)
+            for r, m in ((next(r for r in rs if r["mode"] == "per_frame"), "s"),
+                         (next(r for r in rs if r["mode"] == "shih-fir"), "^")):
+                ax.plot([r["latency_ms"]], [r[key]], m, color="k", mfc="none", label=r["method"])
+            fc = [r for r in rs if r["mode"] == "forecast" and r.get("H")]
+            for j, r in enumerate(fc):
+                ax.plot([r["latency_ms"]], [r[key]], "x", ms=8, mew=2, color=f"C{4 + j}",
+                        label=r["method"])
+            ax.axhline(full[key], color="r", ls="--", label="full (whole clip)")
+            if key != "line_bend_p95":
+                ax.axhspan(full[key], 1.1 * full[key], color="r", alpha=0.08, label="full + 10 %")
+            ax.set_xlabel("lookahead latency (ms at 30 fps)")
+            ax.set_ylabel(label)
+            ax.set_title(f"{scene}: {key}")
+            if key != "line_bend_p95":
+                ax.set_yscale("log")
+            ax.grid(alpha=0.3)
+        axes[si, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_outputs(rows, meta, out, stem):
+    plot(rows, os.path.join(out, stem + ".png"))
+    md = [f"# Lookahead latency against quality ({'quick' if meta['quick'] else 'full'} run)", "",
+          f"`{meta['cmd']}` at commit {meta.get('commit', 'unknown')} — {meta['n']} frames per scene at 640x480, default preset (65 x 49 mesh, "
+          f"lambda_t 128, tol 1e-3 px), {meta['cores']} shared cores, load average "
+          f"{meta['load0']:.1f} at start and {meta['load1']:.1f} at the end, {meta['seconds'] / 60:.0f} "
+          f"min (compute times are inflated by the other users of the machine).", "",
+          "Latency is the lookahead only (K frames at 30 fps; shih-fir: the FIR's 3-frame delay); the "
+          "compute time per frame comes on top. Face error: 1 = the uncorrected input, 0 = the "
+          "stereographic ground truth; 'dropped boxes' is the same ratio over the head-frames whose "
+          "box was dropped. Sequential is the window with P = 0 (frame n - 1 held at its emitted "
+          "mesh); a window with P >= 1 re-solves its P past frames freely and holds n - P - 1.", "",
+          table(rows), "", "## Target", "", *verdict(rows), "",
+          f"![quality against latency]({stem}.png)", ""]
+    with open(os.path.join(out, stem + ".md"), "w") as fh:
+        fh.write("\n".join(md))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="N = 20, a few configurations")
+    ap.add_argument("--frames", type=int, default=None, help="frames per scene (default 40; quick 20)")
+    ap.add_argument("--scenes", default="enter", help="comma list of scenes: enter, drops")
+    ap.add_argument("--out", default=RESULTS)
+    ap.add_argument("--extra", action="store_true",
+                    help="(re)run only the forecast experiment (bench-side sequential with "
+                         "constant-velocity face forecasts; part of the full run) into the "
+                         "existing .json, then rewrite")
+    ap.add_argument("--replot", action="store_true",
+                    help="only rewrite the .md and .png from the existing .json")
+    args = ap.parse_args(argv)
+    n = args.frames or (20 if args.quick else 40)
+    grid = QUICK_GRID if args.quick else FULL_GRID
+    os.makedirs(args.out, exist_ok=True)
+    stem = "latency_quick" if args.quick else "latency"
+    logs = []
+
+    def log(msg):
+        print(msg, flush=True)
+        logs.append(msg)
+
+    if args.replot or args.extra:
+        with open(os.path.join(args.out, stem + ".json")) as fh:
+            saved = json.load(fh)
+        if args.extra:
+            rows = [r for r in saved["rows"] if r["mode"] != "forecast"]
+            names = tuple(dict.fromkeys(r["scene"] for r in rows))
+            rows += run_extra(rows, saved["meta"]["n"], names, log)
+            saved["rows"] = rows
+            if git_commit() != saved["meta"].get("commit"):
+                log(f"note: the main rows are from commit {saved['meta'].get('commit')}, these "
+                    f"from {git_commit()}")
+            saved["log"] = saved.get("log", []) + logs
+            with open(os.path.join(args.out, stem + ".json"), "w") as fh:
+                json.dump(saved, fh, indent=1)
+        write_outputs(saved["rows"], saved["meta"], args.out, stem)
+        return 0
+    t0 = time.time()
+    commit = git_commit()  # the code this process imports now
+    load0 = os.getloadavg()
+    log(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, load average "
+        f"{load0[0]:.2f} / {load0[1]:.2f} / {load0[2]:.2f} at start; jax {jax.__version__}, jaxwarp {jaxwarp.__version__}")
+    scenes = make_scenes(n, tuple(args.scenes.split(",")))
+    rows = []
+    for name, sc in scenes.items():
+        rows.extend(run_scene(name, sc, grid, log))
+    if not args.quick:
+        rows += run_extra(rows, n, tuple(scenes), log)
+    load1 = os.getloadavg()
+    log(f"done in {time.time() - t0:.0f} s; load average {load1[0]:.2f} / {load1[1]:.2f} / "
+        f"{load1[2]:.2f} at the end")
+    cmd = "python bench/latency.py" + (" --quick" if args.quick else "") + (
+        f" --frames {args.frames}" if args.frames else "") + (
+        f" --scenes {args.scenes}" if args.scenes != "enter" else "")
+    meta = dict(cmd=cmd, n=n, quick=args.quick, commit=commit, cores=os.cpu_count(), load0=load0[0], load1=load1[0],
+                seconds=time.time() - t0)
+    with open(os.path.join(args.out, stem + ".json"), "w") as fh:
+        json.dump(dict(rows=rows, meta=meta, log=logs), fh, indent=1)
+    write_outputs(rows, meta, args.out, stem)
+    log(f"wrote {os.path.join(os.path.relpath(args.out, ROOT), stem)}.md / .png / .json")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
