@@ -7,8 +7,8 @@ lines (bench/_problems.py), at the `paper` mesh (33x25) and the `default` mesh:
   of the normal equations of the assembled energy (paper mesh, N = 30), else our PCG in float64
   to 1e-9 px
   (itself checked against the direct solve in tests/test_solve_direct_reference.py);
-- SciPy's LSMR (the paper's solver) on the same assembled energy, with scaled columns, run to
-  atol = btol = 1e-10: time and vertex error.
+- SciPy's LSMR (the paper's solver) on the same assembled energy, with scaled columns, at the
+  loosest atol = btol that brings it within 0.01 px of the reference: time and vertex error.
 
     python bench/solve.py                 # N = 30, 100, 300, 1000
     python bench/solve.py --quick         # N = 30, 100
@@ -77,17 +77,23 @@ def reference(block32, cfg, n, direct_ok):
     return np.asarray(sol.X)[:n], "pcg-f64"
 
 
-def lsmr_scaled(A, b, block, n):
+def lsmr_scaled(A, b, block, n, Xref, target=0.01):
+    """SciPy's LSMR on the column-scaled energy, with the loosest atol = btol (1e-4 ... 1e-10)
+    whose answer is within `target` px of the reference: (X, seconds, iterations, tol)."""
     import scipy.sparse as sp
     import scipy.sparse.linalg as spl
 
     norms = np.sqrt(np.asarray(A.multiply(A).sum(axis=0))).ravel()
     D = sp.diags(1.0 / np.where(norms > 0, norms, 1.0))
-    t0 = time.perf_counter()
-    out = spl.lsmr(A @ D, b, atol=1e-10, btol=1e-10, conlim=1e12, maxiter=20000)
-    dt = time.perf_counter() - t0
-    X, _ = unflatten(D @ out[0], block)
-    return X[:n], dt, int(out[2])
+    AD = (A @ D).tocsr()
+    for tol in (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-10):
+        t0 = time.perf_counter()
+        out = spl.lsmr(AD, b, atol=tol, btol=tol, conlim=1e12, maxiter=20000)
+        dt = time.perf_counter() - t0
+        X, _ = unflatten(D @ out[0], block)
+        if np.abs(X[:n] - Xref).max() <= target:
+            break
+    return X[:n], dt, int(out[2]), tol
 
 
 def main():
@@ -114,9 +120,9 @@ def main():
             err = float(np.abs(X - Xref).max())
             lsmr_cols = "–", "–", "–", "–"
             if preset == "paper" and n <= 300 and not args.no_lsmr:
-                Xl, dt_l, it = lsmr_scaled(*assemble(block, cfg), block, n)
+                Xl, dt_l, it, tol = lsmr_scaled(*assemble(block, cfg), block, n, Xref)
                 err_l = float(np.abs(Xl - Xref).max())
-                lsmr_cols = (f"{1e3 * dt_l / n:.1f}", f"{err_l:.4f}", str(it),
+                lsmr_cols = (f"{1e3 * dt_l / n:.1f}", f"{err_l:.4f}", f"{it} (tol {tol:g})",
                              f"{dt_l / steady:.1f}x")
             print(f"| {preset} {cfg.cols}x{cfg.rows} | {n} | {compile_s:.1f} | "
                   f"{1e3 * steady / n:.2f} | {err:.4f} | {kind} | " + " | ".join(lsmr_cols)
