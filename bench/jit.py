@@ -44,22 +44,11 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "bench"))
+from _common import git_commit  # noqa: E402
 
 RESULTS = os.path.join(ROOT, "bench", "results")
 
 
-def git_commit() -> str:
-    """The repository's HEAD commit (short), with "+dirty" when jaxwarp/ has local changes."""
-    import subprocess as sp
-
-    try:
-        head = sp.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                      text=True).stdout.strip()
-        dirty = sp.run(["git", "status", "--porcelain", "--", "jaxwarp"], cwd=ROOT,
-                       capture_output=True, text=True).stdout.strip()
-        return (head or "unknown") + ("+dirty" if dirty else "")
-    except OSError:
-        return "unknown"
 SIZES = ((640, 480), (1024, 768), (1920, 1080))
 PAPER_MS = {"face tracking and segmentation": 63, "line detection and tracking": 37,
             "mesh optimization": 642, "image warping": 99, "total": 841}

@@ -39,6 +39,8 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "bench"))
+from _common import git_commit  # noqa: E402
 
 import jax  # noqa: E402
 
@@ -52,18 +54,6 @@ from jaxwarp.synthetic import make_scene  # noqa: E402
 RESULTS = os.path.join(ROOT, "bench", "results")
 
 
-def git_commit() -> str:
-    """The repository's HEAD commit (short), with "+dirty" when jaxwarp/ has local changes."""
-    import subprocess as sp
-
-    try:
-        head = sp.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                      text=True).stdout.strip()
-        dirty = sp.run(["git", "status", "--porcelain", "--", "jaxwarp"], cwd=ROOT,
-                       capture_output=True, text=True).stdout.strip()
-        return (head or "unknown") + ("+dirty" if dirty else "")
-    except OSError:
-        return "unknown"
 FPS = 30.0
 FULL_GRID = dict(
     sequential=(0, 2, 4, 8, 16),
