@@ -16,6 +16,7 @@ Single photos and image sequences are handled by `read_image` / `write_image` an
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import math
 import os
@@ -462,7 +463,7 @@ class VideoWriter:
         except Exception as exc:
             self._cleanup()
             raise VideoError(f"cannot write {self.path}: {_one_line(exc)}") from exc
-        try:
+        with self._failing():
             codec_name = _pick_codec(codec, source)
             opts = {}
             if codec_name in ("libx264", "libx265"):
@@ -511,12 +512,6 @@ class VideoWriter:
                 audio_from = source.path
             if copy_audio and audio_from is not None:
                 self._open_audio(audio_from)
-        except VideoError:
-            self._abort_quiet()
-            raise
-        except Exception as exc:
-            self._abort_quiet()
-            raise VideoError(f"cannot write {self.path}: {_one_line(exc)}") from exc
 
     # -- audio -------------------------------------------------------------------------------
     def _open_audio(self, src: str) -> None:
@@ -596,7 +591,7 @@ class VideoWriter:
         """Finish the file and rename it onto `path`. Returns `path`."""
         if self._closed:
             return self.path
-        try:
+        with self._failing():
             if self.frames_written == 0:
                 raise VideoError(f"cannot write {self.path}: no frames were written")
             for pkt in self._vs.encode(None):
@@ -606,12 +601,6 @@ class VideoWriter:
             if self._ain is not None:
                 self._ain.close()
                 self._ain = None
-        except VideoError:
-            self._abort_quiet()
-            raise
-        except Exception as exc:
-            self._abort_quiet()
-            raise VideoError(f"cannot write {self.path}: {_one_line(exc)}") from exc
         os.replace(self._tmp, self.path)
         self._closed = True
         return self.path
@@ -619,6 +608,18 @@ class VideoWriter:
     def abort(self) -> None:
         """Drop the partial file; `path` is left as it was."""
         self._abort_quiet()
+
+    @contextlib.contextmanager
+    def _failing(self):
+        """On any error: remove the partial file and raise one `VideoError` naming the output."""
+        try:
+            yield
+        except VideoError:
+            self._abort_quiet()
+            raise
+        except Exception as exc:
+            self._abort_quiet()
+            raise VideoError(f"cannot write {self.path}: {_one_line(exc)}") from exc
 
     def _abort_quiet(self) -> None:
         self._closed = True
