@@ -44,7 +44,7 @@ class Config:
     scale: float = 1.0
     face_expand: float = 2.0
     region_softness: float = 1.0
-    tol_px: float = 1e-3
+    tol_px: float = 5e-3
     max_iters: int = 400
 
     @property
