@@ -430,9 +430,9 @@ def write_outputs(rows, meta, out, stem):
     plot(rows, os.path.join(out, stem + ".png"))
     md = [f"# Lookahead latency against quality ({'quick' if meta['quick'] else 'full'} run)", "",
           f"`{meta['cmd']}` at commit {meta.get('commit', 'unknown')} — {meta['n']} frames per scene at 640x480, default preset (65 x 49 mesh, "
-          f"lambda_t 128, tol 1e-3 px), {meta['cores']} shared cores, load average "
+          f"lambda_t 128, tol {jaxwarp.Config.tol_px:g} px), {meta['cores']} cores, load average "
           f"{meta['load0']:.1f} at start and {meta['load1']:.1f} at the end, {meta['seconds'] / 60:.0f} "
-          f"min (compute times are inflated by the other users of the machine).", "",
+          f"min (a load above the core count inflates the compute times).", "",
           "Latency is the lookahead only (K frames at 30 fps; shih-fir: the FIR's 3-frame delay); the "
           "compute time per frame comes on top. Face error: 1 = the uncorrected input, 0 = the "
           "stereographic ground truth; 'dropped boxes' is the same ratio over the head-frames whose "
