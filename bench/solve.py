@@ -9,6 +9,8 @@ lines (bench/_problems.py), at the `paper` mesh (33x25) and the `default` mesh:
   (itself checked against the direct solve in tests/test_solve_direct_reference.py);
 - SciPy's LSMR (the paper's solver) on the same assembled energy, with scaled columns, at the
   loosest atol = btol that brings it within 0.01 px of the reference: time and vertex error.
+  Twice: in our variables (similarities about the face centres) and in the paper's (about the
+  image origin; `paper_parameters`, the same function after an affine change of variables).
 
     python bench/solve.py                 # N = 30, 100, 300, 1000
     python bench/solve.py --quick         # N = 30, 100
@@ -77,6 +79,35 @@ def reference(block32, cfg, n, direct_ok):
     return np.asarray(sol.X)[:n], "pcg-f64"
 
 
+def paper_parameters(A, b, block):
+    """The same energy in the paper's similarity variables (a, b, t) about the image origin.
+
+    Ours are written about each face centre u_bar: t_ours = t_paper - u_bar + S u_bar. That is the
+    affine change of variables y_ours = Q y_paper + h, so ||A y_ours - b|| = ||A Q y_paper - (b - A h)||
+    is the very same function; only the columns of a and b now carry absolute stereographic
+    positions (~500 px), as in the paper's own formulation.
+    """
+    import scipy.sparse as sp
+
+    T, R, C, _ = block.dstereo.shape
+    F = block.fw.shape[1]
+    nX = T * R * C * 2
+    cen = np.asarray(block.fcen, np.float64).reshape(-1, 2)
+    rows, cols, vals = list(range(nX)), list(range(nX)), [1.0] * nX
+    h = np.zeros(A.shape[1])
+    for i, (ux, uy) in enumerate(cen):
+        o = nX + 4 * i
+        # a, b, t_x = t_px + a ux + b uy - ux, t_y = t_py - b ux + a uy - uy
+        for r_, c_, v in ((0, 0, 1.0), (1, 1, 1.0), (2, 2, 1.0), (3, 3, 1.0), (2, 0, ux),
+                          (2, 1, uy), (3, 0, uy), (3, 1, -ux)):
+            rows.append(o + r_)
+            cols.append(o + c_)
+            vals.append(v)
+        h[o + 2], h[o + 3] = -ux, -uy
+    Q = sp.csr_matrix((vals, (rows, cols)), shape=(A.shape[1], A.shape[1]))
+    return (A @ Q).tocsr(), b - A @ h, Q, h
+
+
 def lsmr_scaled(A, b, block, n, Xref, target=0.01):
     """SciPy's LSMR on the column-scaled energy, with the loosest atol = btol (1e-4 ... 1e-10)
     whose answer is within `target` px of the reference: (X, seconds, iterations, tol)."""
@@ -108,8 +139,9 @@ def main():
     print(f"# bench/solve.py  ({platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, jax {jax.__version__}, load {os.getloadavg()[0]:.1f})")
     print("| mesh | N | compile s | solve ms/frame (median) | error vs f64 ref px | ref |"
-          " LSMR scaled ms/frame | LSMR error px | LSMR iters | speed-up |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          " LSMR scaled ms/frame | LSMR error px | LSMR iters | speed-up |"
+          " LSMR scaled, paper's variables, ms/frame | its error px | its iters | speed-up |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for preset in args.presets:
         for n in sizes:
             cfg, data = problem(n, preset)
@@ -118,12 +150,15 @@ def main():
             X = np.asarray(sol.X, np.float64)[:n]
             Xref, kind = reference(block, cfg, n, direct_ok=preset == "paper" and n <= 30)
             err = float(np.abs(X - Xref).max())
-            lsmr_cols = "–", "–", "–", "–"
+            lsmr_cols = ("–",) * 8
             if preset == "paper" and n <= 300 and not args.no_lsmr:
-                Xl, dt_l, it, tol = lsmr_scaled(*assemble(block, cfg), block, n, Xref)
-                err_l = float(np.abs(Xl - Xref).max())
-                lsmr_cols = (f"{1e3 * dt_l / n:.1f}", f"{err_l:.4f}", f"{it} (tol {tol:g})",
-                             f"{dt_l / steady:.1f}x")
+                A, b = assemble(block, cfg)
+                lsmr_cols = ()
+                for AA, bb in ((A, b), paper_parameters(A, b, block)[:2]):
+                    Xl, dt_l, it, tol = lsmr_scaled(AA, bb, block, n, Xref)
+                    err_l = float(np.abs(Xl - Xref).max())
+                    lsmr_cols += (f"{1e3 * dt_l / n:.1f}", f"{err_l:.4f}", f"{it} (tol {tol:g})",
+                                  f"{dt_l / steady:.1f}x")
             print(f"| {preset} {cfg.cols}x{cfg.rows} | {n} | {compile_s:.1f} | "
                   f"{1e3 * steady / n:.2f} | {err:.4f} | {kind} | " + " | ".join(lsmr_cols)
                   + " |", flush=True)
