@@ -16,7 +16,7 @@ import optimistix as optx
 
 from .._config import Config
 from ..energy import Block, residuals
-from ._normal import face_rel, make_preconditioner, normal_mv
+from ._normal import face_rel, make_preconditioner, normal_mv, stencil
 from ._pcg import NormalPCG
 
 __all__ = ["BlockSolution", "solve_block", "identity_start"]
@@ -43,12 +43,13 @@ def identity_start(block: Block):
 class _Data(eqx.Module):
     block: Block
     rel: eqx.Module
+    sten: eqx.Module
     precond: eqx.Module
 
 
 def _make_data(block: Block, cfg: Config) -> _Data:
     rel = face_rel(block)
-    return _Data(block, rel, make_preconditioner(block, cfg, rel))
+    return _Data(block, rel, stencil(block, cfg, rel), make_preconditioner(block, cfg, rel))
 
 
 @functools.partial(jax.jit, static_argnames=("cfg",))
@@ -77,7 +78,7 @@ def solve_block(block: Block, y0, cfg: Config) -> BlockSolution:
 
 
 def _mv(y, data: _Data, cfg: Config):
-    return normal_mv(y, data.block, cfg, data.rel)
+    return normal_mv(y, data.block, cfg, data.rel, data.sten)
 
 
 def _pc(y, data: _Data):

@@ -20,9 +20,10 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._config import Config
-from ..energy import Block, quad_corners
+from ..energy import Block
 
-__all__ = ["FaceGeometry", "face_rel", "normal_mv", "Preconditioner", "make_preconditioner"]
+__all__ = ["FaceGeometry", "face_rel", "Stencil", "stencil", "stencil_mv", "normal_mv",
+           "Preconditioner", "make_preconditioner"]
 
 
 def _edge_weights(cfg: Config, dtype):
@@ -38,16 +39,6 @@ def _boundary_mask(cfg: Config, dtype):
     m[:, 0, 0] = m[:, -1, 0] = 1.0
     m[0, :, 1] = m[-1, :, 1] = 1.0
     return jnp.asarray(cfg.boundary * m, dtype)
-
-
-def _laplacian_1d(d, axis):
-    """J^T J of first differences along `axis`, given the weighted differences d."""
-    n = d.ndim
-    lo = [(0, 0)] * n
-    hi = [(0, 0)] * n
-    lo[axis] = (1, 0)
-    hi[axis] = (0, 1)
-    return jnp.pad(d, lo) - jnp.pad(d, hi)
 
 
 class FaceGeometry(eqx.Module):
@@ -111,23 +102,110 @@ def _small_mv(M, v):
 _COH = np.array([2.0, 2.0, 1.0, 1.0])
 
 
-def normal_mv(y, block: Block, cfg: Config, rel):
+class Stencil(eqx.Module):
+    """The spatial part of J^T J on the vertices as a 9-point stencil of 2 x 2 blocks.
+
+    It gathers, per frame, everything that couples a vertex to itself and to its 8 neighbours:
+    smoothness, edge bending, boundary, the face term's diagonal sum_k fw_k and the line term.
+    Only the self block and the four "forward" offsets are stored; the backward ones are their
+    transposes (J^T J is symmetric). Offsets, as (row, column): s01 (0, +1), s10 (+1, 0),
+    s11 (+1, +1), s1m (+1, -1), each indexed by the vertex it starts from (s1m from (r, c + 1)).
+    Reading one stencil per product instead of the line rows of every quad is what makes the
+    product fast with many lines: it is bound by memory, and this is the least to read.
+    """
+
+    s00: Float[Array, "T R C 2 2"]
+    s01: Float[Array, "T R C-1 2 2"]
+    s10: Float[Array, "T R-1 C 2 2"]
+    s11: Float[Array, "T R-1 C-1 2 2"]
+    s1m: Float[Array, "T R-1 C-1 2 2"]
+
+
+def _pad_rc(v, rpad, cpad):
+    pad = [(0, 0)] * v.ndim
+    pad[1], pad[2] = rpad, cpad
+    return jnp.pad(v, pad)
+
+
+def stencil(block: Block, cfg: Config, rel: FaceGeometry) -> Stencil:
+    """The `Stencil` of a block: the line rows' Gram matrices per quad, scattered to vertex pairs,
+    plus the smoothness, bending, boundary and face-diagonal terms."""
+    L = block.line_rows  # (T, Rq, Cq, K, 8), corner order (0,0), (0,1), (1,0), (1,1)
+    G = jnp.einsum("trcki,trckj->trcij", L, L)  # (T, Rq, Cq, 8, 8)
+    blk = lambda a, b: G[..., 2 * a:2 * a + 2, 2 * b:2 * b + 2]  # noqa: E731
+    dt = G.dtype
+    # self blocks: each vertex is one corner of up to four quads
+    s00 = (_pad_rc(blk(0, 0), (0, 1), (0, 1)) + _pad_rc(blk(1, 1), (0, 1), (1, 0))
+           + _pad_rc(blk(2, 2), (1, 0), (0, 1)) + _pad_rc(blk(3, 3), (1, 0), (1, 0)))
+    # horizontal pairs (r, c)-(r, c+1): the quad below the edge (corners 0-1) and above (2-3)
+    s01 = _pad_rc(blk(0, 1), (0, 1), (0, 0)) + _pad_rc(blk(2, 3), (1, 0), (0, 0))
+    # vertical pairs (r, c)-(r+1, c): the quad right of the edge (0-2) and left of it (1-3)
+    s10 = _pad_rc(blk(0, 2), (0, 0), (0, 1)) + _pad_rc(blk(1, 3), (0, 0), (1, 0))
+    s11 = blk(0, 3)  # (r, c)-(r+1, c+1) in quad (r, c)
+    s1m = blk(1, 2)  # (r, c+1)-(r+1, c) in quad (r, c)
+    # smoothness + bending on the edges, per coordinate: -w on the pair, +w on both selves
+    wh, wv = _edge_weights(cfg, dt)
+    eye = jnp.eye(2, dtype=dt)
+    s01 = s01 - wh[:, None] * eye
+    s10 = s10 - wv[:, None] * eye
+    R, C = cfg.rows, cfg.cols
+    deg_h = np.zeros((R, C))
+    deg_h[:, :-1] += 1
+    deg_h[:, 1:] += 1
+    deg_v = np.zeros((R, C))
+    deg_v[:-1] += 1
+    deg_v[1:] += 1
+    diag = (jnp.asarray(deg_h, dt)[..., None] * wh + jnp.asarray(deg_v, dt)[..., None] * wv
+            + _boundary_mask(cfg, dt))  # (R, C, 2)
+    diag = diag[None] + rel.fw_sum[..., None]
+    s00 = s00 + diag[..., None] * eye
+    return Stencil(s00=s00, s01=s01, s10=s10, s11=s11, s1m=s1m)
+
+
+def _mv2(S, x):
+    """Batched 2 x 2 blocks times 2-vectors, as elementwise ops."""
+    return jnp.stack([S[..., 0, 0] * x[..., 0] + S[..., 0, 1] * x[..., 1],
+                      S[..., 1, 0] * x[..., 0] + S[..., 1, 1] * x[..., 1]], -1)
+
+
+def _mv2t(S, x):
+    """Batched transposed 2 x 2 blocks times 2-vectors."""
+    return jnp.stack([S[..., 0, 0] * x[..., 0] + S[..., 1, 0] * x[..., 1],
+                      S[..., 0, 1] * x[..., 0] + S[..., 1, 1] * x[..., 1]], -1)
+
+
+def stencil_mv(S: Stencil, X):
+    """The stencil applied to the vertex displacements X (T, R, C, 2)."""
+    out = _mv2(S.s00, X)
+    out = out + _pad_rc(_mv2(S.s01, X[:, :, 1:]), (0, 0), (0, 1))
+    out = out + _pad_rc(_mv2t(S.s01, X[:, :, :-1]), (0, 0), (1, 0))
+    out = out + _pad_rc(_mv2(S.s10, X[:, 1:]), (0, 1), (0, 0))
+    out = out + _pad_rc(_mv2t(S.s10, X[:, :-1]), (1, 0), (0, 0))
+    out = out + _pad_rc(_mv2(S.s11, X[:, 1:, 1:]), (0, 1), (0, 1))
+    out = out + _pad_rc(_mv2t(S.s11, X[:, :-1, :-1]), (1, 0), (1, 0))
+    out = out + _pad_rc(_mv2(S.s1m, X[:, 1:, :-1]), (0, 1), (1, 0))
+    out = out + _pad_rc(_mv2t(S.s1m, X[:, :-1, 1:]), (1, 0), (0, 1))
+    return out
+
+
+def normal_mv(y, block: Block, cfg: Config, rel, sten: Stencil | None = None):
     """J^T J (X, theta) for the energy of `jaxwarp.energy.residuals`, fused.
 
-    `rel` is the block's `FaceGeometry` (`face_rel(block)`), computed once per solve.
+    `rel` is the block's `FaceGeometry` (`face_rel(block)`) and `sten` its `Stencil`
+    (`stencil(block, cfg, rel)`), both computed once per solve; without `sten` it is built here.
     """
     X, theta = y
     dt = X.dtype
-    wh, wv = _edge_weights(cfg, dt)
-    out = _laplacian_1d(wh * (X[:, :, 1:] - X[:, :, :-1]), 2)
-    out = out + _laplacian_1d(wv * (X[:, 1:] - X[:, :-1]), 1)
-    out = out + _boundary_mask(cfg, dt) * X
+    if sten is None:
+        sten = stencil(block, cfg, rel)
+    # smoothness, bending, boundary, lines and the face diagonal
+    out = stencil_mv(sten, X)
     # temporal chain, with frame 0 tied to the fixed previous mesh (homogeneous part)
     tl = block.tlink[:, None, None, None]
     d = tl * (X - jnp.concatenate([jnp.zeros_like(X[:1]), X[:-1]], axis=0))
     out = out + d - jnp.concatenate([d[1:], jnp.zeros_like(d[:1])], axis=0)
     # faces: [[diag(fw), -B], [-B^T, gram]] with B theta = sum_k fw_k A_i theta_k
-    out = out + rel.fw_sum[..., None] * X - _face_force(theta, rel)
+    out = out - _face_force(theta, rel)
     out_th = _small_mv(rel.gram, theta) - _face_moment(X, rel)
     out_th = out_th.at[..., 0].add(block.fscale * theta[..., 0])
     out_th = out_th + block.fempty[..., None] * theta
@@ -135,20 +213,6 @@ def normal_mv(y, block: Block, cfg: Config, rel):
     dc = block.coh[..., None] * coh * (
         theta - jnp.concatenate([jnp.zeros_like(theta[:1]), theta[:-1]], axis=0))
     out_th = out_th + dc - jnp.concatenate([dc[1:], jnp.zeros_like(dc[:1])], axis=0)
-    # lines: rows g per quad, J^T J = sum g g^T, gathered and scattered with shifted slices
-    # the tiny contractions unrolled into elementwise ops, which XLA fuses into one loop
-    q = quad_corners(X)
-    L = block.line_rows
-    rho = sum(L[..., i] * q[..., None, i] for i in range(8))  # (T, Rq, Cq, K)
-    yq = jnp.stack([sum(L[..., k, i] * rho[..., k] for k in range(L.shape[-2]))
-                    for i in range(8)], axis=-1)
-    n = X.ndim
-    def put(v, rpad, cpad):  # noqa: E306
-        pad = [(0, 0)] * n
-        pad[1], pad[2] = rpad, cpad
-        return jnp.pad(v, pad)
-    out = out + put(yq[..., 0:2], (0, 1), (0, 1)) + put(yq[..., 2:4], (0, 1), (1, 0))
-    out = out + put(yq[..., 4:6], (1, 0), (0, 1)) + put(yq[..., 6:8], (1, 0), (1, 0))
     return out, out_th
 
 
@@ -166,15 +230,20 @@ class Preconditioner(eqx.Module):
     qr: Float[Array, "2 R R"]  # row-operator eigenvectors, per coordinate
     qc: Float[Array, "2 C C"]
     lower: Float[Array, " T"]  # the time operator's sub-diagonal, -lambda_t on link t-1 -> t
-    pivot: Float[Array, "T R C 2"]  # Thomas factors of (mu + time operator), per spatial mode
-    upper_scaled: Float[Array, "T R C 2"]
+    pivot: Float[Array, "T 2 R C"]  # Thomas factors of (mu + time operator), per spatial mode
+    upper_scaled: Float[Array, "T 2 R C"]
     theta_inv: Float[Array, "T F 4 4"]
     rel: FaceGeometry
 
     def h0_solve(self, rX):
-        """H0^{-1} rX, exactly: spatial eigenbasis, one tridiagonal solve in time per mode."""
-        h = jnp.einsum("drk,trcd->tkcd", self.qr, rX)
-        h = jnp.einsum("tkcd,dcl->tkld", h, self.qc)
+        """H0^{-1} rX, exactly: spatial eigenbasis, one tridiagonal solve in time per mode.
+
+        Worked coordinate-major, (2, T, R, C), so that the two spatial transforms each way are
+        plain batched matrix products.
+        """
+        x = jnp.moveaxis(rX, -1, 0)
+        h = jnp.matmul(jnp.swapaxes(self.qr, 1, 2)[:, None], x)
+        h = jnp.swapaxes(jnp.matmul(h, self.qc[:, None]), 0, 1)  # (T, 2, R, C)
 
         def forward(y_prev, x):
             lo, piv, b = x
@@ -189,8 +258,9 @@ class Preconditioner(eqx.Module):
         zero = jnp.zeros_like(h[0])
         _, y = jax.lax.scan(forward, zero, (self.lower, self.pivot, h))
         _, sol = jax.lax.scan(backward, zero, (y, self.upper_scaled), reverse=True)
-        z = jnp.einsum("drk,tkld->trld", self.qr, sol)
-        return jnp.einsum("trld,dcl->trcd", z, self.qc)
+        z = jnp.matmul(self.qr[:, None], jnp.swapaxes(sol, 0, 1))
+        z = jnp.matmul(z, jnp.swapaxes(self.qc, 1, 2)[:, None])
+        return jnp.moveaxis(z, 0, -1)
 
     def theta_solve(self, rth):
         return _small_mv(self.theta_inv, rth)
@@ -267,6 +337,6 @@ def make_preconditioner(block: Block, cfg: Config, rel) -> Preconditioner:
     lower, pivot, upper_scaled = _thomas_factors(jnp.asarray(mu, dt), block.tlink)
     return Preconditioner(
         qr=jnp.asarray(qr, dt), qc=jnp.asarray(qc, dt), lower=lower[:, 0, 0, 0],
-        pivot=pivot, upper_scaled=upper_scaled,
+        pivot=jnp.moveaxis(pivot, -1, 1), upper_scaled=jnp.moveaxis(upper_scaled, -1, 1),
         theta_inv=jnp.linalg.inv(theta_blocks(block, rel)), rel=rel,
     )
