@@ -1,6 +1,19 @@
 """The spatio-temporal mesh energy (Sec. "Spatial Energy Function", "Temporal Consistency")."""
 
-from ._data import Block, FrameData, bucket, frame_data, rows_bucket, stack_block, validate_boxes
+from ._data import (
+    Block,
+    CompactFrame,
+    FrameData,
+    as_frame_data,
+    bucket,
+    compact,
+    compact_frame,
+    expand,
+    frame_data,
+    rows_bucket,
+    stack_block,
+    validate_boxes,
+)
 from ._lines import bilinear_weights, split_segments
 from ._terms import (
     boundary_residual,

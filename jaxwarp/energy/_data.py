@@ -1,9 +1,11 @@
 """Per-frame data for the energy, and the padded block the solver works on.
 
 `FrameData` is what perception leaves for one frame, reduced to the mesh: the stereographic target,
-each face's region as vertex weights, and the line pieces. It is small (a few hundred kB at most),
-so a long video keeps only these. `stack_block` pads T frames, F face slots and S line pieces to
-static sizes and folds the weights in: that is the `Block` pytree the residuals and the solver see.
+each face's region as vertex weights, and the line pieces (a few hundred kB). `CompactFrame` is
+the same kept small (a few kB: no stereographic mesh, the segments instead of the pieces, the
+membership cropped), which a long video keeps for every frame; `expand` gives the `FrameData`
+back. `stack_block` pads T frames, F face slots and S line pieces to static sizes and folds the
+weights in: that is the `Block` pytree the residuals and the solver see.
 """
 
 from __future__ import annotations
@@ -21,7 +23,9 @@ from .._config import Config
 from ..projection import stereographic_mesh, uniform_grid
 from ._lines import split_segments
 
-__all__ = ["FrameData", "frame_data", "Block", "stack_block", "rows_bucket", "validate_boxes", "bucket"]
+__all__ = ["FrameData", "frame_data", "CompactFrame", "compact", "compact_frame", "expand",
+           "as_frame_data", "check_segments", "Block", "stack_block", "rows_bucket",
+           "validate_boxes", "bucket"]
 
 
 @dataclass(frozen=True)
@@ -137,6 +141,16 @@ def _region_membership(box, mask_integral, grid, cfg: Config) -> np.ndarray:
     return np.clip(area / cell_area, 0.0, 1.0)
 
 
+def check_segments(lines) -> np.ndarray:
+    """Line segments as an (L, 4) float64 array of x0, y0, x1, y1 (None: no lines)."""
+    if lines is None:
+        return np.zeros((0, 4))
+    lines = np.asarray(lines, dtype=np.float64)
+    if lines.ndim != 2 or lines.shape[1] != 4:
+        raise ValueError(f"lines must be an (L, 4) array of x0, y0, x1, y1, got shape {lines.shape}")
+    return lines
+
+
 def frame_data(cfg: Config, focal: float, faces=None, mask=None, lines=None) -> FrameData:
     """Reduce one frame's faces, subject mask and lines to mesh-level energy data.
 
@@ -181,12 +195,7 @@ def frame_data(cfg: Config, focal: float, faces=None, mask=None, lines=None) -> 
         members.append(m)
         weights.append(math.tanh(2.0 * r_k / r_max))
         centres.append((m[..., None] * stereo).sum(axis=(0, 1)) / total)
-    if lines is None:
-        lines = np.zeros((0, 4))
-    lines = np.asarray(lines, dtype=np.float64)
-    if lines.ndim != 2 or lines.shape[1] != 4:
-        raise ValueError(f"lines must be an (L, 4) array of x0, y0, x1, y1, got shape {lines.shape}")
-    quad, coef, normal = split_segments(lines, H, W, cfg.rows, cfg.cols)
+    quad, coef, normal = split_segments(check_segments(lines), H, W, cfg.rows, cfg.cols)
     F = len(ids)
     return FrameData(
         focal=focal,
@@ -200,6 +209,95 @@ def frame_data(cfg: Config, focal: float, faces=None, mask=None, lines=None) -> 
         line_coef=coef,
         line_normal=normal,
     )
+
+
+@dataclass(frozen=True)
+class CompactFrame:
+    """One frame's energy data kept small, for the first pass over a long video (full mode).
+
+    Everything `FrameData` holds, less what is large or cheap to recompute: the stereographic
+    mesh (recomputed from the focal), the line pieces (recomputed from the segments with
+    `split_segments`) and the zeros of each face's membership (only its bounding crop is kept).
+    `expand` turns it back into the `FrameData`.
+
+    Attributes:
+        focal, face_ids, face_boxes, face_weight, face_centre: as in `FrameData`.
+        member_box: (F, 4) int32 rows r0:r1 and cols c0:c1 of face k's nonzero membership.
+        member: F float32 crops, face k's `face_member[k, r0:r1, c0:c1]`.
+        lines: (L, 4) float32 line segments x0, y0, x1, y1.
+    """
+
+    focal: float
+    face_ids: np.ndarray
+    face_boxes: np.ndarray
+    face_weight: np.ndarray
+    face_centre: np.ndarray
+    member_box: np.ndarray
+    member: tuple
+    lines: np.ndarray
+
+    @property
+    def num_faces(self) -> int:
+        return int(self.face_ids.shape[0])
+
+    @property
+    def nbytes(self) -> int:
+        """The bytes of its arrays."""
+        arrays = [self.face_ids, self.face_boxes, self.face_weight, self.face_centre,
+                  self.member_box, self.lines, *self.member]
+        return int(sum(a.nbytes for a in arrays))
+
+
+def _nonzero_crop(m: np.ndarray) -> tuple[int, int, int, int]:
+    """(r0, r1, c0, c1): the smallest rectangle holding every nonzero of m (empty: all 0)."""
+    rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+    if not rows.size:
+        return 0, 0, 0, 0
+    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+
+
+def compact(fd: FrameData, lines=None) -> CompactFrame:
+    """The `CompactFrame` of `fd`, whose line pieces came from the segments `lines` (L, 4)."""
+    boxes = [_nonzero_crop(m) for m in fd.face_member]
+    crops = tuple(np.ascontiguousarray(m[r0:r1, c0:c1], dtype=np.float32)
+                  for m, (r0, r1, c0, c1) in zip(fd.face_member, boxes))
+    return CompactFrame(
+        focal=fd.focal, face_ids=fd.face_ids, face_boxes=fd.face_boxes,
+        face_weight=fd.face_weight, face_centre=fd.face_centre,
+        member_box=np.array(boxes, dtype=np.int32).reshape(-1, 4), member=crops,
+        lines=check_segments(lines).astype(np.float32),
+    )
+
+
+def compact_frame(cfg: Config, focal: float, faces=None, mask=None, lines=None) -> CompactFrame:
+    """`frame_data`, kept compact: the same arguments, a `CompactFrame` (see `expand`)."""
+    lines = check_segments(lines)
+    return compact(frame_data(cfg, focal, faces, mask, None), lines)
+
+
+def expand(cfg: Config, cf: CompactFrame) -> FrameData:
+    """The `FrameData` of a `CompactFrame`: the stereographic mesh from the focal, the membership
+    from its crops and the line pieces from the segments, as `frame_data` makes them."""
+    H, W, R, C = cfg.height, cfg.width, cfg.rows, cfg.cols
+    stereo = stereographic_mesh(uniform_grid(H, W, R, C), H, W, cf.focal)
+    member = np.zeros((cf.num_faces, R, C))
+    for k, ((r0, r1, c0, c1), crop) in enumerate(zip(cf.member_box.tolist(), cf.member)):
+        member[k, r0:r1, c0:c1] = crop
+    quad, coef, normal = split_segments(cf.lines.astype(np.float64), H, W, R, C)
+    return FrameData(
+        focal=cf.focal, stereo=stereo, face_ids=cf.face_ids, face_boxes=cf.face_boxes,
+        face_member=member, face_weight=cf.face_weight, face_centre=cf.face_centre,
+        line_quad=quad, line_coef=coef, line_normal=normal,
+    )
+
+
+def as_frame_data(cfg: Config, frame) -> FrameData:
+    """A `FrameData` as it is; a `CompactFrame` expanded."""
+    if isinstance(frame, FrameData):
+        return frame
+    if isinstance(frame, CompactFrame):
+        return expand(cfg, frame)
+    raise TypeError(f"expected FrameData or CompactFrame, got {type(frame).__name__}")
 
 
 def bucket(n: int, minimum: int = 1) -> int:
@@ -282,15 +380,18 @@ def stack_block(cfg: Config, frames: list, slots: list[dict], T: int, F: int, K:
     if n > T:
         raise ValueError(f"{n} frames do not fit a block of {T}")
     grid = uniform_grid(cfg.height, cfg.width, R, C)
+    # The two big arrays are filled in the block's dtype (each frame rounded as it is written,
+    # the same values as rounding at the end), so no float64 copy of the block is ever held.
+    big = np.dtype(dtype)
     dstereo = np.zeros((T, R, C, 2))
-    fw = np.zeros((T, F, R, C))
+    fw = np.zeros((T, F, R, C), dtype=big)
     fcen = np.zeros((T, F, 2))
     fscale = np.zeros((T, F))
     fempty = np.ones((T, F))
     coh = np.zeros((T, F))
     tlink = np.zeros(T)
     rq, cq = R - 1, C - 1
-    line_rows = np.zeros((T, rq, cq, K, 8))
+    line_rows = np.zeros((T, rq, cq, K, 8), dtype=big)
     w_line = cfg.line if lines else 0.0
     track_at = []
     for t, fd in enumerate(frames):

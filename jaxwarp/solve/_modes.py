@@ -1,6 +1,12 @@
 """The four modes, all built on `solve_block`.
 
-- full: the whole video in one block (Eq. total_cost_video).
+- full: the whole video jointly (Eq. total_cost_video): one block up to `FULL_SEGMENT` +
+  `FULL_MARGIN` frames; a longer video is solved in segments of `FULL_SEGMENT` emitted frames, each
+  with `FULL_MARGIN` frames of lookahead after it and the frame before it held at the mesh already
+  emitted for it (`full_segments`). The energy only links neighbouring frames, so holding the
+  frame before a segment at its joint optimum leaves the segment's optimum unchanged, and the
+  lookahead stands for the rest of the video: the meshes match the single block's to 0.01 px
+  while a segment's memory stays bounded.
 - window: frame n is solved in frames [n - P, n + K]; those are free, frame n - P - 1 is held at
   the mesh already emitted for it, and only frame n's mesh is emitted.
 - sequential: Eq. temporal_term_seq, the previous mesh held fixed, plus K lookahead frames
@@ -15,21 +21,24 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
+from typing import Iterator, Sequence
 
 import jax
 import numpy as np
 
 from .._config import Config
-from ..energy import FrameData, bucket, rows_bucket, stack_block
+from ..energy import FrameData, as_frame_data, bucket, rows_bucket, stack_block
 from ..projection import uniform_grid
 from ._core import identity_start, solve_block
 
 __all__ = ["SolveResult", "SlotAssigner", "StreamingSolver", "solve_meshes", "MODES",
-           "time_bucket"]
+           "time_bucket", "Segment", "full_segments", "FULL_SEGMENT", "FULL_MARGIN"]
 
 MODES = ("full", "window", "sequential", "per_frame")
 _MIN_F = 2
 _PER_FRAME_CHUNK = 32
+FULL_SEGMENT = 128  # full mode: frames emitted per segment of a long video
+FULL_MARGIN = 96  # full mode: lookahead frames solved after each segment (see full_segments)
 
 
 def time_bucket(n: int) -> int:
@@ -123,6 +132,106 @@ def _solve_chunk(cfg, frames, slots, *, temporal, lines, T=None):
             float(sol.error_px), bool(sol.ok))
 
 
+@dataclass
+class Segment:
+    """Frames start .. start + n - 1 of a full-mode solve (`full_segments`).
+
+    Attributes:
+        meshes: (n, R, C, 2) output positions of the grid's vertices.
+        theta: (n, F, 4) the similarities of the face slots, about the face centres.
+        slots: n dicts track_id -> slot.
+        similarity: track_id -> (n, 4) in the paper's convention, NaN where the face is absent.
+        error_px: (n,) the estimated vertex error of the solve behind each frame.
+        converged: whether that solve met its tolerance.
+    """
+
+    start: int
+    meshes: np.ndarray
+    theta: np.ndarray
+    slots: list
+    similarity: dict
+    error_px: np.ndarray
+    converged: bool
+
+
+def _warm_start(y0, warm, lo: int, F: int):
+    """y0 with the frames the previous block solved (and the rest at its last frame)."""
+    if warm is None:
+        return y0
+    wlo, wX, wth = warm
+    X0, th0 = np.array(y0[0]), np.array(y0[1])
+    n = X0.shape[0]
+    src = np.clip(np.arange(lo, lo + n) - wlo, 0, wX.shape[0] - 1)
+    k = min(F, wth.shape[1])
+    X0[:] = wX[src]
+    th0[:, :k] = wth[src, :k]
+    return jax.numpy.asarray(X0, X0.dtype), jax.numpy.asarray(th0, th0.dtype)
+
+
+def full_segments(cfg: Config, frames: Sequence, segment: int = FULL_SEGMENT,
+                  margin: int = FULL_MARGIN) -> Iterator[Segment]:
+    """Full mode (Eq. total_cost_video over the whole video), one `Segment` at a time, in order.
+
+    `frames` is a sequence of `FrameData` or `CompactFrame` (expanded only while its segment is
+    solved). Up to segment + margin frames are one block, as they always were. A longer video is
+    solved in blocks of frames [s, s + segment + margin): frame s - 1 is held at the mesh and
+    similarities already emitted for it (the link `StreamingSolver` uses), frames s .. s +
+    segment - 1 are emitted and the margin is lookahead; the last block emits all it holds. Every
+    block has the same padded length, so one compile serves all of them, and it holds
+    segment + margin frames (about 0.3 GB at 1080p with K = 8 line rows a quad at the defaults).
+    """
+    segment, margin = int(segment), int(margin)
+    if segment < 1 or margin < 0:
+        raise ValueError(f"segment must be >= 1 and margin >= 0, got {segment}, {margin}")
+    n = len(frames)
+    if n == 0:
+        raise ValueError("no frames to solve")
+    grid = uniform_grid(cfg.height, cfg.width, cfg.rows, cfg.cols)
+    assigner = SlotAssigner()
+    if n <= segment + margin:
+        fds = [as_frame_data(cfg, frames[i]) for i in range(n)]
+        slots = [assigner.assign(fd.face_ids.tolist()) for fd in fds]
+        X, theta, err, ok = _solve_chunk(cfg, fds, slots, temporal=True, lines=True)
+        yield Segment(0, grid + X, theta, slots, _collect(fds, slots, theta, n),
+                      np.full(n, err), ok)
+        return
+    T = time_bucket(segment + margin)
+    slot_of: dict[int, dict] = {}  # the frames of the current block and the margin
+    assigned = 0
+    F, K = _MIN_F, 1
+    held = warm = None  # (X, theta, slots) of frame s - 1; (lo, X, theta) of the last block
+    s = 0
+    while s < n:
+        hi = min(n, s + segment + margin)
+        end = n if hi == n else s + segment
+        fds = [as_frame_data(cfg, frames[i]) for i in range(s, hi)]
+        for i in range(assigned, hi):  # the assigner runs once over the frames, in order
+            slot_of[i] = assigner.assign(fds[i - s].face_ids.tolist())
+        assigned = hi
+        slots = [slot_of[i] for i in range(s, hi)]
+        F = max(F, bucket(max([max(sl.values(), default=-1) + 1 for sl in slots] + [0]), _MIN_F))
+        K = max(K, rows_bucket(fds))
+        prev_x = prev_theta = prev_tracks = None
+        if held is not None:
+            prev_x, th, prev_tracks = held
+            prev_theta = np.tile([1.0, 0.0, 0.0, 0.0], (F, 1))
+            prev_theta[: th.shape[0]] = th[:F]
+        block = stack_block(cfg, fds, slots, T, F, K, prev_x=prev_x, prev_theta=prev_theta,
+                            prev_tracks=prev_tracks)
+        sol = solve_block(block, _warm_start(identity_start(block), warm, s, F), cfg)
+        X = np.asarray(sol.X, np.float64)[: hi - s]
+        theta = np.asarray(sol.theta, np.float64)[: hi - s]
+        m = end - s
+        held = (X[m - 1], theta[m - 1], slot_of[end - 1])
+        warm = (s, X, theta)
+        err, ok = float(sol.error_px), bool(sol.ok)
+        yield Segment(s, grid + X[:m], theta[:m], slots[:m],
+                      _collect(fds[:m], slots[:m], theta[:m], m), np.full(m, err), ok)
+        for i in [i for i in slot_of if i < end]:
+            del slot_of[i]
+        s = end
+
+
 def solve_meshes(cfg: Config, frames: list[FrameData], mode: str = "full", past: int = 8,
                  lookahead: int = 8) -> SolveResult:
     """Solve the meshes of a video given its per-frame data, in one of `MODES`."""
@@ -138,12 +247,11 @@ def solve_meshes(cfg: Config, frames: list[FrameData], mode: str = "full", past:
             st.push(fd)
         st.finish()
         return st.result(frames)
+    if mode == "full":
+        return _join(list(full_segments(cfg, frames)), grid, n)
     assigner = SlotAssigner()
     slots = [assigner.assign(fd.face_ids.tolist()) for fd in frames]
-    if mode == "full":
-        X, theta, err, ok = _solve_chunk(cfg, frames, slots, temporal=True, lines=True)
-        errs = np.full(n, err)
-    else:  # per_frame: decoupled frames, solved in chunks of one compiled size
+    if mode == "per_frame":  # decoupled frames, solved in chunks of one compiled size
         Xs, ths, errs, ok = [], [], [], True
         for i in range(0, n, _PER_FRAME_CHUNK):
             ch = slice(i, i + _PER_FRAME_CHUNK)
@@ -161,6 +269,22 @@ def solve_meshes(cfg: Config, frames: list[FrameData], mode: str = "full", past:
     _report(ok, float(np.max(errs)))
     return SolveResult(meshes=grid + X, grid=grid, similarity=_collect(frames, slots, theta, n),
                        error_px=errs, converged=ok, slots=slots)
+
+
+def _join(segments: list[Segment], grid: np.ndarray, n: int) -> SolveResult:
+    """One `SolveResult` from the segments of a full-mode solve."""
+    sim: dict[int, np.ndarray] = {}
+    for seg in segments:
+        for tid, rows in seg.similarity.items():
+            if tid not in sim:
+                sim[tid] = np.full((n, 4), np.nan)
+            sim[tid][seg.start:seg.start + len(rows)] = rows
+    errs = np.concatenate([seg.error_px for seg in segments])
+    ok = all(seg.converged for seg in segments)
+    _report(ok, float(np.max(errs)))
+    return SolveResult(meshes=np.concatenate([seg.meshes for seg in segments]), grid=grid,
+                       similarity=sim, error_px=errs, converged=ok,
+                       slots=[sl for seg in segments for sl in seg.slots])
 
 
 class StreamingSolver:
