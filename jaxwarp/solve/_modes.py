@@ -233,8 +233,11 @@ def full_segments(cfg: Config, frames: Sequence, segment: int = FULL_SEGMENT,
 
 
 def solve_meshes(cfg: Config, frames: list[FrameData], mode: str = "full", past: int = 8,
-                 lookahead: int = 8) -> SolveResult:
-    """Solve the meshes of a video given its per-frame data, in one of `MODES`."""
+                 lookahead: int = 8, *, stride: int = 1) -> SolveResult:
+    """Solve the meshes of a video given its per-frame data, in one of `MODES`.
+
+    `stride` is the window and sequential modes' frames emitted per solve (`StreamingSolver`).
+    """
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     n = len(frames)
@@ -242,7 +245,8 @@ def solve_meshes(cfg: Config, frames: list[FrameData], mode: str = "full", past:
         raise ValueError("no frames to solve")
     grid = uniform_grid(cfg.height, cfg.width, cfg.rows, cfg.cols)
     if mode in ("window", "sequential"):
-        st = StreamingSolver(cfg, mode=mode, past=past, lookahead=lookahead, keep_meshes=True)
+        st = StreamingSolver(cfg, mode=mode, past=past, lookahead=lookahead, keep_meshes=True,
+                             stride=stride)
         for fd in frames:
             st.push(fd)
         st.finish()
@@ -293,10 +297,15 @@ class StreamingSolver:
     `push(fd)` returns the (index, mesh) pairs that can be emitted: frame n comes out once frame
     n + lookahead has arrived. `finish()` emits the rest with the lookahead cut at the end. It
     holds only the last past + lookahead + 1 frames' data.
+
+    `stride` S > 1 trades lookahead for speed: one solve emits S frames, n ... n + S - 1, as soon
+    as frame n + lookahead has arrived. No frame waits longer than with S = 1; frame n + j sees
+    lookahead - j frames ahead instead of lookahead; and there is one solve per S frames. S = 1
+    (the default) is the paper's one emitted frame per solve.
     """
 
     def __init__(self, cfg: Config, mode: str = "window", past: int = 8, lookahead: int = 8,
-                 *, keep_meshes: bool = False):
+                 *, keep_meshes: bool = False, stride: int = 1):
         if mode not in ("window", "sequential", "per_frame"):
             raise ValueError(f"streaming mode must be window, sequential or per_frame, got {mode!r}")
         past, lookahead = int(past), int(lookahead)
@@ -306,6 +315,11 @@ class StreamingSolver:
             past = 0
         if mode == "per_frame":
             past = lookahead = 0
+        stride = int(stride)
+        if not 1 <= stride <= lookahead + 1:
+            raise ValueError(f"stride must be between 1 and lookahead + 1 = {lookahead + 1}, "
+                             f"got {stride}")
+        self.stride = stride
         self.cfg, self.mode, self.past, self.lookahead = cfg, mode, past, lookahead
         self.T = past + lookahead + 1
         self._temporal = mode != "per_frame"
@@ -334,13 +348,13 @@ class StreamingSolver:
         self._received += 1
         out = []
         while self._next + self.lookahead < self._received:
-            out.append(self._emit(self._next))
+            out.extend(self._emit(self._next, min(self.stride, self._received - self._next)))
         return out
 
     def finish(self) -> list[tuple[int, np.ndarray]]:
         out = []
         while self._next < self._received:
-            out.append(self._emit(self._next))
+            out.extend(self._emit(self._next, min(self.stride, self._received - self._next)))
         return out
 
     def result(self, frames: list[FrameData]) -> SolveResult:
@@ -357,7 +371,8 @@ class StreamingSolver:
                            error_px=np.array(self.errors), converged=self.converged,
                            slots=self.all_slots)
 
-    def _emit(self, n: int) -> tuple[int, np.ndarray]:
+    def _emit(self, n: int, count: int = 1) -> list[tuple[int, np.ndarray]]:
+        """Solve the window of frame n and emit frames n ... n + count - 1 from it."""
         cfg = self.cfg
         lo = max(0, n - self.past)
         hi = min(self._received - 1, n + self.lookahead)
@@ -393,17 +408,21 @@ class StreamingSolver:
         X = np.asarray(sol.X, np.float64)
         theta = np.asarray(sol.theta, np.float64)
         self._warm = (lo, X[: len(idx)], theta[: len(idx)])
-        j = n - lo
-        self._out[n] = (X[j], theta[j])
-        if self._keep:
-            self._meshes[n] = self._grid + X[j]
-        self.thetas.append(theta[j])
-        self.errors.append(float(sol.error_px))
         self.converged &= bool(sol.ok)
+        emitted = []
+        for m in range(n, n + count):
+            j = m - lo
+            self._out[m] = (X[j], theta[j])
+            if self._keep:
+                self._meshes[m] = self._grid + X[j]
+            self.thetas.append(theta[j])
+            self.errors.append(float(sol.error_px))
+            emitted.append((m, self._grid + X[j]))
+        last = n + count - 1
         # forget what no later window needs
-        for i in [i for i in self._frames if i < n + 1 - self.past]:
+        for i in [i for i in self._frames if i < last + 1 - self.past]:
             del self._frames[i]
-        for i in [i for i in self._out if i < n - self.past]:
+        for i in [i for i in self._out if i < last - self.past]:
             del self._out[i]
-        self._next = n + 1
-        return n, self._grid + X[j]
+        self._next = last + 1
+        return emitted
