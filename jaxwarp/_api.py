@@ -137,7 +137,7 @@ def _perceive(frames, faces, masks, lines, cfg):
 
 
 def correct_video(frames, focal, *, faces=None, masks=None, lines=None, mode="full", past=8,
-                  lookahead=8, preset="default", **overrides) -> CorrectionResult:
+                  lookahead=8, preset="default", stride=1, **overrides) -> CorrectionResult:
     """Correct the face distortion of a wide-angle video.
 
     Args:
@@ -148,6 +148,8 @@ def correct_video(frames, focal, *, faces=None, masks=None, lines=None, mode="fu
         lines: None (detect and track) or N float arrays (L, 4) of segments `x0, y0, x1, y1`.
         mode: "full", "window", "sequential" or "per_frame" (see `jaxwarp.solve`).
         past, lookahead: the window's P and K (sequential uses K only).
+        stride: window and sequential modes: frames emitted per solve (1 to lookahead + 1). S > 1
+            is about S times faster; frame n + j of a run sees lookahead - j frames ahead.
         preset: "default" or "paper"; `overrides` set single `Config` fields (weights, rows, cols).
     """
     from .render import render_frame
@@ -160,6 +162,9 @@ def correct_video(frames, focal, *, faces=None, masks=None, lines=None, mode="fu
     for name, v in (("past", past), ("lookahead", lookahead)):
         if int(v) != v or v < 0:
             raise ValueError(f"{name} must be an integer >= 0, got {v!r}")
+    if int(stride) != stride or not 1 <= stride <= (lookahead + 1 if mode in ("window", "sequential") else 1):
+        raise ValueError(f"stride must be an integer from 1 to lookahead + 1 in window and "
+                         f"sequential modes (1 otherwise), got {stride!r}")
     cfg = make_config(preset, height=H, width=W, **overrides)
     faces = _check_per_frame("faces", faces, n)
     lines = _check_per_frame("lines", lines, n)
@@ -176,7 +181,7 @@ def correct_video(frames, focal, *, faces=None, masks=None, lines=None, mode="fu
     data: list[FrameData] = [
         frame_data(cfg, focals[i], faces[i], masks[i], lines[i]) for i in range(n)
     ]
-    sol = solve_meshes(cfg, data, mode=mode, past=past, lookahead=lookahead)
+    sol = solve_meshes(cfg, data, mode=mode, past=past, lookahead=lookahead, stride=stride)
     out = np.stack([render_frame(frames[i], sol.meshes[i]) for i in range(n)])
     return CorrectionResult(
         frames=out, meshes=sol.meshes, grid=sol.grid, converged=sol.converged,

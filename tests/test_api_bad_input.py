@@ -123,6 +123,8 @@ def test_unknown_override():
     (dict(face=-1.0), "weight face"), (dict(line=float("nan")), "weight line"),
     (dict(boundary=0.0), "boundary"), (dict(rows=1), "at least 2x2"),
     (dict(past=-1), "past"), (dict(lookahead=1.5), "lookahead"),
+    (dict(mode="sequential", lookahead=2, stride=4), "stride"), (dict(stride=0), "stride"),
+    (dict(mode="full", stride=2), "stride"),
 ])
 def test_bad_options(kw, match):
     with pytest.raises(ValueError, match=match):
