@@ -13,7 +13,9 @@ Scenes (`jaxwarp.synthetic.make_scene`, exact ground truth, the default preset's
 
 Methods: per_frame (Shih et al. 2019, no temporal terms), shih-fir (per_frame meshes through the
 7-tap binomial FIR of `jaxwarp.baselines`, 3 frames of delay), sequential with K lookahead frames
-(Eq. temporal_term_seq plus K frames), window with P past and K lookahead frames, and full.
+(Eq. temporal_term_seq plus K frames), the same with a stride S (one solve emits S frames, so
+frame n + j of a run sees K - j frames ahead; the latency stays K), window with P past and K
+lookahead frames, and full.
 
 Per method: face error (the ratio of `jaxwarp.metrics.face_error`; overall, and over the head-frames
 whose box was dropped), line bend p95 (px), wobble p99 (px), the lookahead latency in frames and in
@@ -59,8 +61,10 @@ FULL_GRID = dict(
     sequential=(0, 2, 4, 8, 16),
     window_p=(4, 8, 16),
     window_k=(2, 4, 8, 16),
+    # (stride S, lookaheads K): sequential emitting S frames per solve
+    strides=((2, (8,)), (4, (4, 8, 16)), (8, (8,))),
 )
-QUICK_GRID = dict(sequential=(0, 4), window_p=(4,), window_k=(2, 8))
+QUICK_GRID = dict(sequential=(0, 4), window_p=(4,), window_k=(2, 8), strides=((4, (4,)),))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -111,10 +115,13 @@ def no_lines(fd):
 # ------------------------------------------------------------------------------------------------
 
 
-def run_stream(cfg, data, mode, past, lookahead):
-    """Stream the frames through a StreamingSolver; (meshes, per-emitted-frame seconds, compiles)."""
+def run_stream(cfg, data, mode, past, lookahead, stride=1):
+    """Stream the frames through a StreamingSolver; (meshes, per-emitted-frame seconds, compiles).
+
+    A push that emits S frames counts its time as S frames of dt / S each."""
     c0 = solve_block._cache_size()
-    st = StreamingSolver(cfg, mode=mode, past=past, lookahead=lookahead, keep_meshes=True)
+    st = StreamingSolver(cfg, mode=mode, past=past, lookahead=lookahead, keep_meshes=True,
+                         stride=stride)
     per_frame = []
     for fd in data:
         t = time.perf_counter()
@@ -139,14 +146,18 @@ def run_full(cfg, data):
 
 
 def methods(grid):
-    yield "per_frame", "per_frame", 0, 0
-    yield "shih-fir", "shih-fir", 0, 0
+    """(label, mode, P, K, stride S) of every configuration."""
+    yield "per_frame", "per_frame", 0, 0, 1
+    yield "shih-fir", "shih-fir", 0, 0, 1
     for k in grid["sequential"]:
-        yield f"sequential K={k}", "sequential", 0, k
+        yield f"sequential K={k}", "sequential", 0, k, 1
+    for stride, ks in grid.get("strides", ()):
+        for k in ks:
+            yield f"sequential K={k} S={stride}", "sequential", 0, k, stride
     for p in grid["window_p"]:
         for k in grid["window_k"]:
-            yield f"window P={p} K={k}", "window", p, k
-    yield "full", "full", 0, 0
+            yield f"window P={p} K={k}", "window", p, k, 1
+    yield "full", "full", 0, 0, 1
 
 
 def latency_frames(mode, k, n):
@@ -181,7 +192,7 @@ def run_scene(name, sc, grid, log):
     full_meshes, t_full, comp, ok = run_full(cfg, data)
     rows = []
     per_frame_cache = None
-    for label, mode, p, k in methods(grid):
+    for label, mode, p, k, stride in methods(grid):
         t0 = time.perf_counter()
         if mode == "full":
             meshes, times, compiles, conv = full_meshes, t_full, comp, ok
@@ -196,10 +207,10 @@ def run_scene(name, sc, grid, log):
                 times = [x + fir_ms for x in times]
                 compiles = 0
         else:
-            meshes, times, compiles, conv = run_stream(cfg, data, mode, p, k)
+            meshes, times, compiles, conv = run_stream(cfg, data, mode, p, k, stride)
         lat = latency_frames(mode, k, n)
         ms = 1e3 * statistics.median(times)
-        row = dict(scene=name, method=label, mode=mode, P=p, K=k, latency_frames=lat,
+        row = dict(scene=name, method=label, mode=mode, P=p, K=k, S=stride, latency_frames=lat,
                    latency_ms=1e3 * lat / FPS, compute_ms=ms, compute_ms_mean=1e3 * float(np.mean(times)),
                    compiles=compiles, converged=bool(conv),
                    **scores(meshes, sc, dropped, full_meshes))
@@ -395,7 +406,9 @@ def plot(rows, path):
         full = next(r for r in rs if r["mode"] == "full")
         fams = {}
         for r in rs:
-            if r["mode"] == "sequential":
+            if r["mode"] == "sequential" and r.get("S", 1) > 1:
+                fams.setdefault(f"sequential, stride S={r['S']}", []).append(r)
+            elif r["mode"] == "sequential":
                 fams.setdefault("sequential (P=0)", []).append(r)
             elif r["mode"] == "window":
                 fams.setdefault(f"window P={r['P']}", []).append(r)
