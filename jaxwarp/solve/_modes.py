@@ -38,7 +38,7 @@ MODES = ("full", "window", "sequential", "per_frame")
 _MIN_F = 2
 _PER_FRAME_CHUNK = 32
 FULL_SEGMENT = 128  # full mode: frames emitted per segment of a long video
-FULL_MARGIN = 96  # full mode: lookahead frames solved after each segment (see full_segments)
+FULL_MARGIN = 128  # full mode: lookahead frames solved after each segment (see full_segments)
 
 
 def time_bucket(n: int) -> int:
