@@ -319,7 +319,8 @@ class _Core:
             from jaxwarp import render
         except ImportError as exc:
             raise CLIError(f"the jaxwarp core is not available: {exc}") from exc
-        for name in ("make_config", "frame_data", "solve_meshes", "StreamingSolver"):
+        for name in ("make_config", "frame_data", "compact_frame", "solve_meshes",
+                     "full_segments", "StreamingSolver"):
             if not hasattr(jw, name):
                 raise CLIError(f"the jaxwarp core has no {name}(); this build cannot run "
                                f"--method {args.method}")
@@ -347,6 +348,17 @@ class _Core:
 
     def frame_data(self, item: Item):
         return self.jw.frame_data(self.cfg, item.focal, item.faces, item.mask, item.lines)
+
+    def compact_frame(self, item: Item):
+        """The frame's energy data kept small (full mode's first pass)."""
+        return self.jw.compact_frame(self.cfg, item.focal, item.faces, item.mask, item.lines)
+
+    def full_segments(self, records):
+        """The joint solve of all frames, one segment of meshes at a time, in order."""
+        try:
+            yield from self.jw.full_segments(self.cfg, records)
+        except (TypeError, ValueError) as exc:
+            raise CLIError(str(exc)) from exc
 
     def render_frame(self, frame: np.ndarray, mesh: np.ndarray) -> np.ndarray:
         return self.render.render_frame(frame, mesh)
@@ -711,52 +723,72 @@ def _run_stream(proc, src, sink, args, focal_at, und, debug) -> tuple[int, dict 
 
 
 def _run_full(core: _Core, src, sink, args, focal_at, und, debug) -> tuple[int, dict | None]:
-    """Pass 1: perception and frame data (small); the joint solve; pass 2: decode and render."""
-    fds = []
-    obs_keep: dict[int, tuple] = {}  # debug frames only: faces, packed mask, lines
-    faces_all: list = []
+    """Full mode in two passes with memory flat in the video's length.
+
+    Pass 1 decodes and runs perception, keeping a compact record per frame (a few kB). Pass 2
+    solves the video jointly, segment by segment (`full_segments`), and as each segment's meshes
+    come out decodes those frames again, renders and writes them: the meshes of the whole video
+    are never held at once. The similarities (for the debug plots) are kept; they are small.
+    """
+    records = []
+    obs_keep: dict[int, tuple] = {}  # debug only: faces of every frame; packed mask and lines
     with _progress(src.n, "analysing", args.quiet) as bar:
         for it in _items(src, focal_at, und):
             core.observe(it)
-            fds.append(core.frame_data(it))
-            faces_all.append(it.faces)
-            if debug is not None and it.index % debug.every == 0:
-                m = None if it.mask is None else (np.packbits(np.asarray(it.mask, bool)),
-                                                  np.shape(it.mask))
-                obs_keep[it.index] = (m, it.lines)
+            records.append(core.compact_frame(it))
+            if debug is not None:
+                m = lines = None
+                if it.index % debug.every == 0:
+                    if it.mask is not None:
+                        m = (np.packbits(np.asarray(it.mask, bool)), np.shape(it.mask))
+                    lines = it.lines
+                obs_keep[it.index] = (it.faces, m, lines)
             bar.update(1)
-    if not fds:
+    if not records:
         raise CLIError(f"{args.input} has no decodable frames")
-    _say(args, f"solving {len(fds)} frames jointly (mode full)")
-    try:
-        sol = core.jw.solve_meshes(core.cfg, fds, mode="full", past=args.past,
-                                   lookahead=args.lookahead)
-    except (TypeError, ValueError) as exc:
-        raise CLIError(str(exc)) from exc
-    del fds
-    meshes = np.asarray(sol.meshes, dtype=np.float32)
-    if not getattr(sol, "converged", True):
-        _say(args, "warning: the solver did not fully converge")
+    total = len(records)
+    _say(args, f"solving {total} frames jointly (mode full) and rendering")
+    sim: dict | None = {} if debug is not None else None
+    converged = True
     n = 0
-    with _progress(len(meshes), "rendering", args.quiet) as bar:
-        for it in _items(src, focal_at, und):
-            if it.index >= len(meshes):
-                raise CLIError(f"{args.input} decoded to more frames on the second pass")
-            it.mesh = _blend(meshes[it.index].astype(np.float64), core.grid, args.strength)
-            it.out = core.render_frame(it.frame, it.mesh)
-            it.faces = faces_all[it.index]
-            if debug is not None and it.index in obs_keep:
-                m, it.lines = obs_keep.pop(it.index)
-                if m is not None:
-                    it.mask = np.unpackbits(m[0])[: int(np.prod(m[1]))].reshape(m[1]).astype(bool)
-            _debug_add(debug, it, core.grid)
-            sink.write(it)
-            n += 1
-            bar.update(1)
-    if n != len(meshes):
-        raise CLIError(f"{args.input} decoded to {n} frames on the second pass, {len(meshes)} on "
-                       f"the first")
-    return n, getattr(sol, "similarity", None)
+    second = _items(src, focal_at, und)
+    with _progress(total, "rendering", args.quiet) as bar:
+        for seg in core.full_segments(records):
+            converged &= bool(getattr(seg, "converged", True))
+            if sim is not None:
+                _add_similarity(sim, seg, total)
+            for mesh in seg.meshes:
+                it = next(second, None)
+                if it is None:
+                    raise CLIError(f"{args.input} decoded to {n} frames on the second pass, "
+                                   f"{total} on the first")
+                it.mesh = _blend(np.asarray(mesh, dtype=np.float64), core.grid, args.strength)
+                it.out = core.render_frame(it.frame, it.mesh)
+                if debug is not None:
+                    it.faces, m, it.lines = obs_keep.pop(it.index)
+                    if m is not None:
+                        it.mask = (np.unpackbits(m[0])[: int(np.prod(m[1]))]
+                                   .reshape(m[1]).astype(bool))
+                _debug_add(debug, it, core.grid)
+                sink.write(it)
+                n += 1
+                bar.update(1)
+    if next(second, None) is not None:
+        raise CLIError(f"{args.input} decoded to more frames on the second pass than the "
+                       f"{total} of the first")
+    if n != total:
+        raise CLIError(f"the solver returned {n} meshes for {total} frames")
+    if not converged:
+        _say(args, "warning: the solver did not fully converge")
+    return n, sim
+
+
+def _add_similarity(sim: dict, seg, total: int) -> None:
+    """Copy a segment's per-track similarities into the whole video's (NaN where absent)."""
+    for tid, rows in (getattr(seg, "similarity", None) or {}).items():
+        if tid not in sim:
+            sim[tid] = np.full((total, 4), np.nan)
+        sim[tid][seg.start:seg.start + len(rows)] = rows
 
 
 # --------------------------------------------------------------------------------------------

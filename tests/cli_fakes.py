@@ -1,7 +1,8 @@
 """A stand-in for the core API and perception, for the CLI and video tests.
 
-It follows the documented interface (`make_config`, `frame_data`, `solve_meshes`,
-`StreamingSolver`, `render.render_frame`, `perception.Perception`) with trivially checkable
+It follows the documented interface (`make_config`, `frame_data`, `compact_frame`,
+`solve_meshes`, `full_segments`, `StreamingSolver`, `render.render_frame`,
+`perception.Perception`) with trivially checkable
 behaviour: every mesh is the uniform grid shifted right by `SHIFT` px (frame i: `SHIFT` plus
 `WOBBLE` on odd frames), and rendering rolls the frame by the mean x shift of the mesh. So an
 output frame tells which mesh (and which --strength) it was rendered with.
@@ -59,6 +60,23 @@ def solve_meshes(cfg, fds, mode="full", past=8, lookahead=8):
     n = len(fds)
     sim = {0: np.tile(np.array([1.0, 0.0, SHIFT, 0.0]), (n, 1))}
     return Solution(np.stack([_mesh(cfg, i) for i in range(n)]), True, sim)
+
+
+SEGMENT = 4  # full_segments emits the meshes this many frames at a time
+
+
+def compact_frame(cfg, focal, faces, mask, lines):
+    return frame_data(cfg, focal, faces, mask, lines)
+
+
+def full_segments(cfg, fds):
+    n = len(fds)
+    for s in range(0, n, SEGMENT):
+        m = min(SEGMENT, n - s)
+        yield types.SimpleNamespace(
+            start=s, meshes=np.stack([_mesh(cfg, i) for i in range(s, s + m)]), converged=True,
+            similarity={0: np.tile(np.array([1.0, 0.0, SHIFT, 0.0]), (m, 1))},
+            error_px=np.zeros(m))
 
 
 class StreamingSolver:
@@ -135,7 +153,8 @@ def install(monkeypatch=None):
     perception = types.ModuleType("jaxwarp.perception")
     perception.Perception = Perception
     setters = [(jaxwarp, "make_config", make_config), (jaxwarp, "frame_data", frame_data),
-               (jaxwarp, "solve_meshes", solve_meshes),
+               (jaxwarp, "compact_frame", compact_frame), (jaxwarp, "solve_meshes", solve_meshes),
+               (jaxwarp, "full_segments", full_segments),
                (jaxwarp, "StreamingSolver", StreamingSolver),
                (jaxwarp, "correct_video", correct_video),
                (render, "render_frame", render_frame), (jaxwarp, "perception", perception)]
