@@ -23,7 +23,7 @@ and recompiles.
    point in its own process (peak RSS: the kernel's VmHWM of that process), on `bench/_problems.py` problems
    (1024x768, 2 faces, the paper preset: 33 x 25 mesh).
 4. Recompiles: a second (and third, fourth) video of another length or another number of faces,
-   counted with `jax_log_compiles` (every XLA compile) and `solve_block._cache_size()`.
+   counted with `jax_log_compiles` (every XLA compile) and `compile_count()`.
 
 Writes bench/results/jit.md and jit.json (`--quick`: jit_quick.*); bench/RESULTS.md is written
 by hand from them.
@@ -87,9 +87,9 @@ def bench_size(width, height, n, repeats, log):
     from jaxwarp.energy import bucket as f_bucket
     from jaxwarp.perception import Perception
     from jaxwarp.render import render_frame
-    from jaxwarp.solve._core import _make_data, identity_start, solve_block
+    from jaxwarp.solve._core import _make_data, _solve, identity_start, lower_solve_block
     from jaxwarp.solve._modes import SlotAssigner, time_bucket
-    from jaxwarp.solve._normal import normal_mv
+    from jaxwarp.solve._normal import face_window, normal_mv
     from jaxwarp.synthetic import make_scene
 
     out = {"size": f"{width}x{height}", "frames": n}
@@ -155,7 +155,7 @@ def bench_size(width, height, n, repeats, log):
     # solve: AOT compile, then the compiled call
     y0 = identity_start(block)
     t = time.perf_counter()
-    compiled = solve_block.lower(block, y0, cfg=cfg).compile()
+    compiled = lower_solve_block(block, y0, cfg).compile()
     compile_ms = (time.perf_counter() - t) * 1e3
     tsol = []
     sol = None
@@ -180,11 +180,12 @@ def bench_size(width, height, n, repeats, log):
     P.pcg = counting
     try:
         # a new function object: jax's trace cache would otherwise reuse the uncounted trace
-        fresh = jax.jit(lambda b, y: solve_block.__wrapped__(b, y, cfg))
+        win = face_window(block)
+        fresh = jax.jit(lambda b, y: _solve.__wrapped__(b, y, cfg, win))
         jax.block_until_ready(fresh(block, y0))
     finally:
         P.pcg = orig
-    d = _make_data(block, cfg)
+    d = _make_data(block, cfg, face_window(block))
     mv = jax.jit(lambda y, d: normal_mv(y, d.block, cfg, d.rel))
     pc = jax.jit(lambda y, d: d.precond(y))
     y = (sol.X, sol.theta)
@@ -269,7 +270,7 @@ sys.path.insert(0, {bench!r}); sys.path.insert(0, {root!r})
 import jax, numpy as np
 from _problems import problem
 from jaxwarp.solve import StreamingSolver
-from jaxwarp.solve._core import identity_start, solve_block
+from jaxwarp.solve._core import identity_start, lower_solve_block, solve_block
 from jaxwarp.solve._modes import SlotAssigner, time_bucket
 from jaxwarp.energy import bucket, rows_bucket, stack_block
 mode, n = {mode!r}, {n}
@@ -287,7 +288,7 @@ if mode == "full":
     t = time.perf_counter()
     block = stack_block(cfg, data, slots, T, F, K)
     y0 = identity_start(block)
-    c = solve_block.lower(block, y0, cfg=cfg).compile()
+    c = lower_solve_block(block, y0, cfg).compile()
     compile_s = time.perf_counter() - t
     t = time.perf_counter()
     jax.block_until_ready(c(block, y0))
@@ -390,7 +391,7 @@ def recompiles(log, quick):
     from _problems import face_boxes, wall_lines
     from jaxwarp.projection import focal_from_fov
     from jaxwarp.solve import solve_meshes
-    from jaxwarp.solve._core import solve_block
+    from jaxwarp.solve._core import compile_count
 
     # speed does not matter here, only shapes: a small mesh
     H, W = 480, 640
@@ -412,14 +413,14 @@ def recompiles(log, quick):
         for mode in ("full", "window", "sequential"):
             for name, n, heads in videos:
                 data = video(n, heads, seed=len(name))
-                c0, k0 = len(cc.names), solve_block._cache_size()
+                c0, k0 = len(cc.names), compile_count()
                 solve_meshes(cfg, data, mode=mode, past=8, lookahead=8)
                 new = cc.names[c0:]
                 rows.append(dict(mode=mode, video=name, frames=n, faces=heads, compiles=len(new),
-                                 solve_block_compiles=solve_block._cache_size() - k0,
+                                 solve_block_compiles=compile_count() - k0,
                                  functions=sorted(set(new))))
                 log(f"recompiles {mode:10s} video {name:18s} N={n:3d} faces={heads}: {len(new)} XLA "
-                    f"compiles ({solve_block._cache_size() - k0} of solve_block) {sorted(set(new))}")
+                    f"compiles ({compile_count() - k0} of solve_block) {sorted(set(new))}")
     finally:
         cc.close()
     return rows

@@ -50,7 +50,7 @@ import jaxwarp  # noqa: E402
 from jaxwarp import metrics  # noqa: E402
 from jaxwarp.baselines import fir_filter_meshes, fir_taps  # noqa: E402
 from jaxwarp.solve import StreamingSolver  # noqa: E402
-from jaxwarp.solve._core import solve_block  # noqa: E402
+from jaxwarp.solve._core import compile_count  # noqa: E402
 from jaxwarp.synthetic import make_scene  # noqa: E402
 
 RESULTS = os.path.join(ROOT, "bench", "results")
@@ -119,7 +119,7 @@ def run_stream(cfg, data, mode, past, lookahead, stride=1):
     """Stream the frames through a StreamingSolver; (meshes, per-emitted-frame seconds, compiles).
 
     A push that emits S frames counts its time as S frames of dt / S each."""
-    c0 = solve_block._cache_size()
+    c0 = compile_count()
     st = StreamingSolver(cfg, mode=mode, past=past, lookahead=lookahead, keep_meshes=True,
                          stride=stride)
     per_frame = []
@@ -133,16 +133,16 @@ def run_stream(cfg, data, mode, past, lookahead, stride=1):
     dt = time.perf_counter() - t
     per_frame.extend([dt / max(len(out), 1)] * len(out))
     meshes = np.stack([st._meshes[i] for i in range(len(data))])
-    return meshes, per_frame, solve_block._cache_size() - c0, st.converged
+    return meshes, per_frame, compile_count() - c0, st.converged
 
 
 def run_full(cfg, data):
-    c0 = solve_block._cache_size()
+    c0 = compile_count()
     sol = jaxwarp.solve_meshes(cfg, data, mode="full")  # compiles (first time at this size)
     t = time.perf_counter()
     sol = jaxwarp.solve_meshes(cfg, data, mode="full")
     dt = time.perf_counter() - t
-    return sol.meshes, [dt / len(data)] * len(data), solve_block._cache_size() - c0, sol.converged
+    return sol.meshes, [dt / len(data)] * len(data), compile_count() - c0, sol.converged
 
 
 def methods(grid):
@@ -260,7 +260,7 @@ def run_forecast(cfg, sc, data, K, H):
     T = K + H + 1
     grid = jaxwarp.projection.uniform_grid(cfg.height, cfg.width, cfg.rows, cfg.cols)
     F, Kr = 2, 1
-    c0 = solve_block._cache_size()
+    c0 = compile_count()
     meshes, times, ok = [], [], True
     prev = None  # (X, theta, slots) of frame n - 1
     warm = None
@@ -297,7 +297,7 @@ def run_forecast(cfg, sc, data, K, H):
         prev = (X[0], theta[0], slots[n])
         meshes.append(grid + X[0])
         times.append(time.perf_counter() - t)
-    return np.stack(meshes), times, solve_block._cache_size() - c0, ok
+    return np.stack(meshes), times, compile_count() - c0, ok
 
 
 EXTRA = ((0, 0), (2, 0), (0, 4), (2, 4), (2, 6), (4, 4))  # (K, H); H = 0 checks the loop

@@ -1,7 +1,16 @@
 """One solver core (optimistix Gauss-Newton + a lineax PCG) and the modes built on it."""
 
-from ._core import BlockSolution, identity_start, solve_block
-from ._normal import Preconditioner, face_rel, make_preconditioner, normal_mv
+from ._core import BlockSolution, compile_count, identity_start, lower_solve_block, solve_block
+from ._normal import (
+    FaceGeometry,
+    Preconditioner,
+    Stencil,
+    face_rel,
+    face_window,
+    make_preconditioner,
+    normal_mv,
+    stencil,
+)
 from ._pcg import NormalPCG, pcg
 from ._modes import (
     FULL_MARGIN,

@@ -16,10 +16,10 @@ import optimistix as optx
 
 from .._config import Config
 from ..energy import Block, residuals
-from ._normal import face_rel, make_preconditioner, normal_mv, stencil
+from ._normal import face_rel, face_window, make_preconditioner, normal_mv, stencil
 from ._pcg import NormalPCG
 
-__all__ = ["BlockSolution", "solve_block", "identity_start"]
+__all__ = ["BlockSolution", "solve_block", "identity_start", "compile_count", "lower_solve_block"]
 
 
 class BlockSolution(eqx.Module):
@@ -47,15 +47,33 @@ class _Data(eqx.Module):
     precond: eqx.Module
 
 
-def _make_data(block: Block, cfg: Config) -> _Data:
-    rel = face_rel(block)
+def _make_data(block: Block, cfg: Config, window=None) -> _Data:
+    rel = face_rel(block, window)
     return _Data(block, rel, stencil(block, cfg, rel), make_preconditioner(block, cfg, rel))
 
 
-@functools.partial(jax.jit, static_argnames=("cfg",))
 def solve_block(block: Block, y0, cfg: Config) -> BlockSolution:
-    """Minimise Eq. total_cost_video over one block, starting from y0 = (X, theta)."""
-    data = _make_data(block, cfg)
+    """Minimise Eq. total_cost_video over one block, starting from y0 = (X, theta).
+
+    Compiled once per block shape, config and face window (`face_window`, a few sizes); the
+    window is read from the block on the host, so call it with concrete arrays, not under jit.
+    """
+    return _solve(block, y0, cfg, face_window(block))
+
+
+def lower_solve_block(block: Block, y0, cfg: Config):
+    """`jax.jit(...).lower` of the solve of this block: `.compile()` it to time the compile."""
+    return _solve.lower(block, y0, cfg=cfg, window=face_window(block))
+
+
+def compile_count() -> int:
+    """How many variants of the solve have been compiled in this process (a recompile counter)."""
+    return _solve._cache_size()
+
+
+@functools.partial(jax.jit, static_argnames=("cfg", "window"))
+def _solve(block: Block, y0, cfg: Config, window) -> BlockSolution:
+    data = _make_data(block, cfg, window)
     lin = NormalPCG(
         matvec=functools.partial(_mv, cfg=cfg), precond=_pc, data=data,
         tol=cfg.tol_px, max_steps=cfg.max_iters,

@@ -17,12 +17,12 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import Array, Float, Int
 
 from .._config import Config
 from ..energy import Block
 
-__all__ = ["FaceGeometry", "face_rel", "Stencil", "stencil", "stencil_mv", "normal_mv",
+__all__ = ["FaceGeometry", "face_rel", "face_window", "Stencil", "stencil", "stencil_mv", "normal_mv",
            "Preconditioner", "make_preconditioner"]
 
 
@@ -44,22 +44,79 @@ def _boundary_mask(cfg: Config, dtype):
 class FaceGeometry(eqx.Module):
     """What the face term's part of J^T J needs, computed once per solve.
 
-    rx, ry: u_i - u_bar_k per slot, (T, F, R, C); fw: the weights lambda_f w_k m_ki;
-    fw_sum: sum_k fw, (T, R, C); gram: sum_i fw A_i^T A_i, (T, F, 4, 4), with
+    A face region covers a few per cent of the mesh, so each slot's data is kept in a window of
+    wr x wc vertices at (r0, c0) (the whole mesh when no window is given):
+    rx, ry: u_i - u_bar_k per slot, (T, F, wr, wc); fw: the weights lambda_f w_k m_ki;
+    fw_sum: sum_k fw over the whole mesh, (T, R, C); gram: sum_i fw A_i^T A_i, (T, F, 4, 4), with
     A_i = [[rx, ry, 1, 0], [ry, -rx, 0, 1]] the similarity's Jacobian at vertex i.
     """
 
-    rx: Float[Array, "T F R C"]
-    ry: Float[Array, "T F R C"]
-    fw: Float[Array, "T F R C"]
+    rx: Float[Array, "T F wr wc"]
+    ry: Float[Array, "T F wr wc"]
+    fw: Float[Array, "T F wr wc"]
+    r0: Int[Array, "T F"]
+    c0: Int[Array, "T F"]
     fw_sum: Float[Array, "T R C"]
     gram: Float[Array, "T F 4 4"]
+    full: bool = eqx.field(static=True)
 
 
-def face_rel(block: Block) -> FaceGeometry:
-    """The `FaceGeometry` of a block."""
-    rel = (block.grid + block.dstereo)[:, None] - block.fcen[:, :, None, None, :]
-    rx, ry, w = rel[..., 0], rel[..., 1], block.fw
+def _bucket_up(n: int, cap: int) -> int:
+    """n rounded up to 4, 6, 8, 12, 16, 24, ... (few distinct window shapes), at most cap."""
+    b = 4
+    while b < n:
+        b = b * 3 // 2 if (b & (b - 1)) == 0 else b * 4 // 3
+    return min(b, cap)
+
+
+def face_window(block: Block) -> tuple[int, int]:
+    """The static window (wr, wc) that holds every face region of a block (host side)."""
+    nz = np.asarray(block.fw) > 0
+    R, C = nz.shape[2:]
+    if not nz.any():
+        return _bucket_up(1, R), _bucket_up(1, C)
+    rows = nz.any(axis=3)  # (T, F, R)
+    cols = nz.any(axis=2)
+    ext = lambda m, n: int(max(  # noqa: E731
+        (np.nonzero(v)[0][-1] - np.nonzero(v)[0][0] + 1) if v.any() else 0
+        for v in m.reshape(-1, n)))
+    return _bucket_up(ext(rows, R), R), _bucket_up(ext(cols, C), C)
+
+
+def _windows(a, r0, c0, wr, wc):
+    """Crop a (T, R, C, ...) array to the (T, F, wr, wc, ...) windows at (r0, c0)."""
+    tail = a.shape[3:]
+
+    def one(x, r, c):
+        zero = (jnp.zeros((), r.dtype),) * len(tail)
+        return jax.lax.dynamic_slice(x, (r, c) + zero, (wr, wc) + tail)
+
+    return jax.vmap(lambda x, rs, cs: jax.vmap(lambda r, c: one(x, r, c))(rs, cs))(a, r0, c0)
+
+
+def face_rel(block: Block, window: tuple[int, int] | None = None) -> FaceGeometry:
+    """The `FaceGeometry` of a block, in windows of `window` = (wr, wc) vertices
+    (`face_window(block)`), or over the whole mesh when None."""
+    T, F, R, C = block.fw.shape
+    stereo = block.grid + block.dstereo  # (T, R, C, 2)
+    full = window is None or tuple(window) == (R, C)
+    if full:
+        wr, wc = R, C
+        r0 = c0 = jnp.zeros((T, F), jnp.int32)
+        w = block.fw
+        u = jnp.broadcast_to(stereo[:, None], (T, F, R, C, 2))
+    else:
+        wr, wc = window
+        # each window starts at its region's first row / column, moved in to fit the mesh
+        first = lambda m: jnp.argmax(m, axis=-1).astype(jnp.int32)  # noqa: E731
+        r0 = jnp.minimum(first(jnp.any(block.fw > 0, axis=3)), R - wr)
+        c0 = jnp.minimum(first(jnp.any(block.fw > 0, axis=2)), C - wc)
+        w = jax.vmap(lambda x, rs, cs: jax.vmap(
+            lambda x1, r, c: jax.lax.dynamic_slice(x1, (r, c), (wr, wc)))(x, rs, cs))(
+            block.fw, r0, c0)
+        u = _windows(stereo, r0, c0, wr, wc)
+    rel = u - block.fcen[:, :, None, None, :]
+    rx, ry = rel[..., 0], rel[..., 1]
     ax = (2, 3)
     s_rr = jnp.sum(w * (rx * rx + ry * ry), axis=ax)
     s_x = jnp.sum(w * rx, axis=ax)
@@ -72,21 +129,34 @@ def face_rel(block: Block) -> FaceGeometry:
         jnp.stack([s_x, s_y, s_1, z], -1),
         jnp.stack([s_y, -s_x, z, s_1], -1),
     ], -2)
-    return FaceGeometry(rx=rx, ry=ry, fw=w, fw_sum=jnp.sum(w, axis=1), gram=gram)
+    return FaceGeometry(rx=rx, ry=ry, fw=w, r0=r0, c0=c0, fw_sum=jnp.sum(block.fw, axis=1),
+                        gram=gram, full=full)
 
 
 def _face_force(theta, g: FaceGeometry):
     """sum_k fw_k A_i theta_k: the pull of the similarities on the vertices, (T, R, C, 2)."""
     a, b, tx, ty = (theta[..., j][:, :, None, None] for j in range(4))
-    fx = jnp.sum(g.fw * (a * g.rx + b * g.ry + tx), axis=1)
-    fy = jnp.sum(g.fw * (-b * g.rx + a * g.ry + ty), axis=1)
-    return jnp.stack([fx, fy], axis=-1)
+    fx = g.fw * (a * g.rx + b * g.ry + tx)
+    fy = g.fw * (-b * g.rx + a * g.ry + ty)
+    f = jnp.stack([fx, fy], axis=-1)  # (T, F, wr, wc, 2)
+    if g.full:
+        return jnp.sum(f, axis=1)
+    T, F, wr, wc, _ = f.shape
+    R, C = g.fw_sum.shape[1:]
+    t = jnp.broadcast_to(jnp.arange(T)[:, None, None, None], (T, F, wr, wc))
+    r = g.r0[..., None, None] + jnp.arange(wr)[:, None]
+    c = g.c0[..., None, None] + jnp.arange(wc)[None, :]
+    return jnp.zeros((T, R, C, 2), f.dtype).at[t, r, c].add(f)
 
 
 def _face_moment(X, g: FaceGeometry):
     """sum_i fw_k A_i^T X_i: the vertices' pull on each similarity, (T, F, 4)."""
-    ex = g.fw * X[:, None, :, :, 0]
-    ey = g.fw * X[:, None, :, :, 1]
+    if g.full:
+        Xw = X[:, None]
+    else:
+        Xw = _windows(X, g.r0, g.c0, g.fw.shape[2], g.fw.shape[3])
+    ex = g.fw * Xw[..., 0]
+    ey = g.fw * Xw[..., 1]
     ax = (2, 3)
     return jnp.stack([
         jnp.sum(g.rx * ex + g.ry * ey, axis=ax), jnp.sum(g.ry * ex - g.rx * ey, axis=ax),
@@ -102,23 +172,20 @@ def _small_mv(M, v):
 _COH = np.array([2.0, 2.0, 1.0, 1.0])
 
 
+_OFFSETS = ((0, 0), (0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (-1, -1), (1, -1), (-1, 1))
+
+
 class Stencil(eqx.Module):
     """The spatial part of J^T J on the vertices as a 9-point stencil of 2 x 2 blocks.
 
     It gathers, per frame, everything that couples a vertex to itself and to its 8 neighbours:
     smoothness, edge bending, boundary, the face term's diagonal sum_k fw_k and the line term.
-    Only the self block and the four "forward" offsets are stored; the backward ones are their
-    transposes (J^T J is symmetric). Offsets, as (row, column): s01 (0, +1), s10 (+1, 0),
-    s11 (+1, +1), s1m (+1, -1), each indexed by the vertex it starts from (s1m from (r, c + 1)).
-    Reading one stencil per product instead of the line rows of every quad is what makes the
-    product fast with many lines: it is bound by memory, and this is the least to read.
+    `coef[j, t, r, c]` is the 2 x 2 block from vertex (r, c) + `_OFFSETS[j]` to vertex (r, c) of
+    frame t (zero where the neighbour is off the mesh). Reading one stencil per product instead of
+    the line rows of every quad, as nine aligned arrays, lets XLA make the product one loop.
     """
 
-    s00: Float[Array, "T R C 2 2"]
-    s01: Float[Array, "T R C-1 2 2"]
-    s10: Float[Array, "T R-1 C 2 2"]
-    s11: Float[Array, "T R-1 C-1 2 2"]
-    s1m: Float[Array, "T R-1 C-1 2 2"]
+    coef: Float[Array, "9 T R C 2 2"]
 
 
 def _pad_rc(v, rpad, cpad):
@@ -159,7 +226,18 @@ def stencil(block: Block, cfg: Config, rel: FaceGeometry) -> Stencil:
             + _boundary_mask(cfg, dt))  # (R, C, 2)
     diag = diag[None] + rel.fw_sum[..., None]
     s00 = s00 + diag[..., None] * eye
-    return Stencil(s00=s00, s01=s01, s10=s10, s11=s11, s1m=s1m)
+    tr = lambda A: jnp.swapaxes(A, -1, -2)  # noqa: E731
+    # row (r, c) of J^T J: the block to (r, c) + offset; forward pairs as stored, backward ones
+    # as the transposes of the pair's block stored at the neighbour
+    coef = {
+        (0, 0): s00,
+        (0, 1): _pad_rc(s01, (0, 0), (0, 1)), (0, -1): _pad_rc(tr(s01), (0, 0), (1, 0)),
+        (1, 0): _pad_rc(s10, (0, 1), (0, 0)), (-1, 0): _pad_rc(tr(s10), (1, 0), (0, 0)),
+        (1, 1): _pad_rc(s11, (0, 1), (0, 1)), (-1, -1): _pad_rc(tr(s11), (1, 0), (1, 0)),
+        # s1m[r, c] couples (r, c+1) with (r+1, c)
+        (1, -1): _pad_rc(s1m, (0, 1), (1, 0)), (-1, 1): _pad_rc(tr(s1m), (1, 0), (0, 1)),
+    }
+    return Stencil(coef=jnp.stack([coef[o] for o in _OFFSETS]))
 
 
 def _mv2(S, x):
@@ -168,23 +246,13 @@ def _mv2(S, x):
                       S[..., 1, 0] * x[..., 0] + S[..., 1, 1] * x[..., 1]], -1)
 
 
-def _mv2t(S, x):
-    """Batched transposed 2 x 2 blocks times 2-vectors."""
-    return jnp.stack([S[..., 0, 0] * x[..., 0] + S[..., 1, 0] * x[..., 1],
-                      S[..., 0, 1] * x[..., 0] + S[..., 1, 1] * x[..., 1]], -1)
-
-
 def stencil_mv(S: Stencil, X):
     """The stencil applied to the vertex displacements X (T, R, C, 2)."""
-    out = _mv2(S.s00, X)
-    out = out + _pad_rc(_mv2(S.s01, X[:, :, 1:]), (0, 0), (0, 1))
-    out = out + _pad_rc(_mv2t(S.s01, X[:, :, :-1]), (0, 0), (1, 0))
-    out = out + _pad_rc(_mv2(S.s10, X[:, 1:]), (0, 1), (0, 0))
-    out = out + _pad_rc(_mv2t(S.s10, X[:, :-1]), (1, 0), (0, 0))
-    out = out + _pad_rc(_mv2(S.s11, X[:, 1:, 1:]), (0, 1), (0, 1))
-    out = out + _pad_rc(_mv2t(S.s11, X[:, :-1, :-1]), (1, 0), (1, 0))
-    out = out + _pad_rc(_mv2(S.s1m, X[:, 1:, :-1]), (0, 1), (1, 0))
-    out = out + _pad_rc(_mv2t(S.s1m, X[:, :-1, 1:]), (1, 0), (0, 1))
+    R, C = X.shape[1:3]
+    Xp = jnp.pad(X, ((0, 0), (1, 1), (1, 1), (0, 0)))
+    out = 0.0
+    for j, (dr, dc) in enumerate(_OFFSETS):
+        out = out + _mv2(S.coef[j], Xp[:, 1 + dr:1 + dr + R, 1 + dc:1 + dc + C])
     return out
 
 
