@@ -371,8 +371,9 @@ class StreamingProcessor:
     def __init__(self, core: _Core, mode: str, args, fir_taps=None):
         self.core = core
         try:
+            extra = {"stride": args.stride} if args.stride != 1 else {}
             self.solver = core.jw.StreamingSolver(core.cfg, mode=mode, past=args.past,
-                                                  lookahead=args.lookahead)
+                                                  lookahead=args.lookahead, **extra)
         except (TypeError, ValueError) as exc:
             raise CLIError(str(exc)) from exc
         self.fir = B.FIRMeshFilter(fir_taps) if fir_taps is not None else None
@@ -631,6 +632,10 @@ def cmd_correct(args) -> int:
         raise CLIError(f"--strength must be in [0, 1], got {args.strength:g}")
     if args.past < 0 or args.lookahead < 0:
         raise CLIError("--past and --lookahead must be >= 0")
+    if args.stride != 1 and not (args.mode in ("window", "sequential")
+                                 and 1 <= args.stride <= args.lookahead + 1):
+        raise CLIError(f"--stride must be from 1 to lookahead + 1 = {args.lookahead + 1}, with "
+                       f"--mode window or sequential; got {args.stride} with --mode {args.mode}")
     _check_paths(inp, out)
     if V.is_image_path(inp) and os.path.isfile(inp):
         return _correct_photo(args)
@@ -1016,6 +1021,9 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--past", type=int, default=8, help="window mode: past frames (default 8)")
     m.add_argument("--lookahead", type=int, default=8,
                    help="window mode: future frames (default 8)")
+    m.add_argument("--stride", type=int, default=1,
+                   help="window / sequential: frames emitted per solve (default 1); S is about "
+                        "S times faster, frame n + j of a run sees lookahead - j frames ahead")
     m.add_argument("--preset", default="default", help="solver preset: default or paper")
     m.add_argument("--set", type=_set_option, action="append", metavar="NAME=VALUE",
                    help="override a solver setting, e.g. --set face=8 --set rows=49")

@@ -80,20 +80,25 @@ def full_segments(cfg, fds):
 
 
 class StreamingSolver:
-    def __init__(self, cfg, mode="window", past=8, lookahead=8):
+    runs: list = []  # the frames of each emitted run, across instances (for the stride test)
+
+    def __init__(self, cfg, mode="window", past=8, lookahead=8, stride=1):
         if mode not in ("window", "sequential", "per_frame"):
             raise ValueError(f"bad mode {mode!r}")
         self.cfg = cfg
         self.delay = 0 if mode == "per_frame" else int(lookahead)
+        self.stride = int(stride)
         self.n = 0
         self.out = 0
 
     def push(self, fd):
         self.n += 1
         res = []
-        while self.out + self.delay < self.n:
-            res.append((self.out, _mesh(self.cfg, self.out)))
-            self.out += 1
+        while self.out + self.delay < self.n:  # like the real one: runs of `stride` frames
+            run = range(self.out, min(self.out + self.stride, self.n))
+            res.extend((i, _mesh(self.cfg, i)) for i in run)
+            StreamingSolver.runs.append(list(run))
+            self.out = run[-1] + 1
         return res
 
     def finish(self):

@@ -43,6 +43,15 @@ def test_every_mode_writes_every_frame_with_its_mesh(fake, clip, tmp_path, mode)
     assert np.all(_column(out) == 20 + int(fake.SHIFT))
 
 
+def test_stride_reaches_the_streaming_solver(fake, clip, tmp_path):
+    fake.StreamingSolver.runs = []
+    out = str(tmp_path / "stride.mp4")
+    assert main(["correct", clip, out, "--mode", "sequential", "--lookahead", "3", "--stride",
+                 "2"] + FAST) == 0
+    assert V.probe(out, exact_count=True).frame_count == 11
+    assert fake.StreamingSolver.runs[:3] == [[0, 1], [2, 3], [4, 5]]
+
+
 @pytest.mark.parametrize("strength, shift", [(0.0, 0), (0.5, 3), (1.0, 6)])
 def test_strength_blends_the_mesh(fake, clip, tmp_path, strength, shift):
     out = str(tmp_path / "s.mp4")

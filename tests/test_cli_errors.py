@@ -94,6 +94,8 @@ def test_output_equal_to_input(clip, capsys):
     (["--fov", "100", "--focal-px", "300"], ["one way only"]),
     (["--fov", "200"], ["FOV"]),
     (["--focal-px", "-3"], ["positive"]),
+    (["--fov", "100", "--stride", "2"], ["--stride", "--mode full"]),
+    (["--fov", "100", "--mode", "sequential", "--lookahead", "1", "--stride", "3"], ["--stride"]),
 ])
 def test_bad_options(clip, tmp_path, capsys, argv, words):
     code, err = _run(capsys, ["correct", clip, str(tmp_path / "o.mp4"), "--method", "mercator"]
