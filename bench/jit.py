@@ -186,7 +186,7 @@ def bench_size(width, height, n, repeats, log):
     finally:
         P.pcg = orig
     d = _make_data(block, cfg, face_window(block))
-    mv = jax.jit(lambda y, d: normal_mv(y, d.block, cfg, d.rel))
+    mv = jax.jit(lambda y, d: normal_mv(y, d.block, cfg, d.rel, d.sten))
     pc = jax.jit(lambda y, d: d.precond(y))
     y = (sol.X, sol.theta)
     jax.block_until_ready(mv(y, d))
