@@ -50,7 +50,7 @@ def single(clip):
     return segs[0]
 
 
-def test_a_short_video_is_one_block_as_before(clip, single):
+def test_a_short_video_is_one_block_as_before(clip, single, monkeypatch):
     fds = clip[0]
     # one block of time_bucket(N) frames from the identity, as full mode always solved it
     assigner = modes.SlotAssigner()
@@ -61,9 +61,22 @@ def test_a_short_video_is_one_block_as_before(clip, single):
     np.testing.assert_allclose(single.meshes, grid + np.asarray(sol.X, np.float64)[:N],
                                rtol=0, atol=1e-4)  # float32 runs of the same solve
     assert single.slots == slots and single.start == 0
-    # solve_meshes goes the same way
+    # solve_meshes goes the same way while N <= FULL_SEGMENT + FULL_MARGIN
+    monkeypatch.setattr(modes, "FULL_SEGMENT", N - modes.FULL_MARGIN)
     res = solve_meshes(CFG, fds, mode="full")
     np.testing.assert_allclose(res.meshes, single.meshes, rtol=0, atol=1e-4)
+
+
+def test_solve_meshes_segments_a_longer_video(clip, monkeypatch):
+    fds = clip[0][:60]
+    monkeypatch.setattr(modes, "FULL_SEGMENT", 8)
+    monkeypatch.setattr(modes, "FULL_MARGIN", 24)
+    res = solve_meshes(CFG, fds, mode="full")
+    segs = list(full_segments(CFG, fds))
+    assert len(segs) == 5  # blocks at 0, 8, 16, 24; the last emits 28 frames
+    np.testing.assert_allclose(res.meshes, np.concatenate([s.meshes for s in segs]), rtol=0,
+                               atol=1e-4)
+    assert res.slots == [sl for s in segs for sl in s.slots] and res.converged
 
 
 def test_segments_match_the_single_block(clip, single, monkeypatch):

@@ -4,9 +4,9 @@
   `FULL_MARGIN` frames; a longer video is solved in segments of `FULL_SEGMENT` emitted frames, each
   with `FULL_MARGIN` frames of lookahead after it and the frame before it held at the mesh already
   emitted for it (`full_segments`). The energy only links neighbouring frames, so holding the
-  frame before a segment at its joint optimum leaves the segment's optimum unchanged, and the
-  lookahead stands for the rest of the video: the meshes match the single block's to 0.01 px
-  while a segment's memory stays bounded.
+  frame before a segment at its joint optimum leaves the segment's optimum unchanged; the
+  lookahead stands for the rest of the video, which is exact only as far as the margin reaches
+  (see `full_segments`), while a block's memory stays bounded.
 - window: frame n is solved in frames [n - P, n + K]; those are free, frame n - P - 1 is held at
   the mesh already emitted for it, and only frame n's mesh is emitted.
 - sequential: Eq. temporal_term_seq, the previous mesh held fixed, plus K lookahead frames
@@ -37,8 +37,8 @@ __all__ = ["SolveResult", "SlotAssigner", "StreamingSolver", "solve_meshes", "MO
 MODES = ("full", "window", "sequential", "per_frame")
 _MIN_F = 2
 _PER_FRAME_CHUNK = 32
-FULL_SEGMENT = 128  # full mode: frames emitted per segment of a long video
-FULL_MARGIN = 128  # full mode: lookahead frames solved after each segment (see full_segments)
+FULL_SEGMENT = 64  # full mode: frames emitted per block of a long video (see full_segments)
+FULL_MARGIN = 64  # full mode: lookahead frames solved after each segment
 
 
 def time_bucket(n: int) -> int:
@@ -168,19 +168,28 @@ def _warm_start(y0, warm, lo: int, F: int):
     return jax.numpy.asarray(X0, X0.dtype), jax.numpy.asarray(th0, th0.dtype)
 
 
-def full_segments(cfg: Config, frames: Sequence, segment: int = FULL_SEGMENT,
-                  margin: int = FULL_MARGIN) -> Iterator[Segment]:
+def full_segments(cfg: Config, frames: Sequence, segment: int | None = None,
+                  margin: int | None = None) -> Iterator[Segment]:
     """Full mode (Eq. total_cost_video over the whole video), one `Segment` at a time, in order.
 
     `frames` is a sequence of `FrameData` or `CompactFrame` (expanded only while its segment is
-    solved). Up to segment + margin frames are one block, as they always were. A longer video is
+    solved). `segment` and `margin` default to `FULL_SEGMENT` and `FULL_MARGIN`. Up to
+    segment + margin frames are one block, as they always were. A longer video is
     solved in blocks of frames [s, s + segment + margin): frame s - 1 is held at the mesh and
     similarities already emitted for it (the link `StreamingSolver` uses), frames s .. s +
     segment - 1 are emitted and the margin is lookahead; the last block emits all it holds. Every
-    block has the same padded length, so one compile serves all of them, and it holds
-    segment + margin frames (about 0.3 GB at 1080p with K = 8 line rows a quad at the defaults).
+    block has the same padded length, so one compile serves all of them.
+
+    The defaults bound the memory: a 128-frame block at 1080p with K = 8 line rows a quad takes
+    about 0.3 GB of solver buffers (1 GB of peak RSS with the compile), so that full mode fits in
+    2 GB with perception and the codecs. The price is accuracy: the energy couples frames over a
+    long range (lambda_t = 128 on the default mesh: what a frame changes decays by about e every
+    50 frames), so with 64 frames of margin the meshes differ from one joint block over the whole
+    video by up to several px (8 px on `bench/_problems.py`'s 1080p problem); 0.01 px needs about
+    512 frames of margin. On coarser meshes and weaker temporal weights it decays much faster.
     """
-    segment, margin = int(segment), int(margin)
+    segment = int(FULL_SEGMENT if segment is None else segment)
+    margin = int(FULL_MARGIN if margin is None else margin)
     if segment < 1 or margin < 0:
         raise ValueError(f"segment must be >= 1 and margin >= 0, got {segment}, {margin}")
     n = len(frames)
