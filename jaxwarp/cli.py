@@ -751,6 +751,7 @@ def _run_full(core: _Core, src, sink, args, focal_at, und, debug) -> tuple[int, 
             bar.update(1)
     if not records:
         raise CLIError(f"{args.input} has no decodable frames")
+    core.perception = None  # its models are not needed again: their memory goes to the solve
     total = len(records)
     _say(args, f"solving {total} frames jointly (mode full) and rendering")
     sim: dict | None = {} if debug is not None else None
