@@ -5,6 +5,7 @@ runs `jaxwarp correct` on it in a subprocess per mode and reports each run's pea
 own, from wait4), wall time and whether it is within the budget (default 2 GB).
 
     python bench/video_memory.py                         # 10 min 1080p, full + window, real core
+    python bench/video_memory.py --minutes 0.5 1 2 --results bench/results/video_memory.md
     python bench/video_memory.py --core stand-in         # the I/O plumbing only (fast core)
     python bench/video_memory.py --minutes 1 --method stereographic
     python bench/video_memory.py --clip existing.mp4 --modes window
@@ -27,6 +28,7 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "bench"))
 
 from jaxwarp import video as V  # noqa: E402
 
@@ -34,24 +36,63 @@ RUN_STAND_IN = ("import sys, cli_fakes; cli_fakes.install(); from jaxwarp.cli im
                 "sys.exit(main(sys.argv[1:]))")
 
 
-def make_clip(path: str, minutes: float, width: int, height: int, fps: int) -> str:
-    """A moving test pattern with a tone; frames are generated one at a time."""
+def _face_sprite(height: int) -> tuple[np.ndarray, np.ndarray]:
+    """A real face (the astronaut photo from scikit-image), `height` px tall, with a soft oval
+    alpha: the sprite the clip's moving faces are made of."""
+    import cv2
+    from skimage import data
+
+    crop = data.astronaut()[20:230, 140:320]
+    w = int(round(height * crop.shape[1] / crop.shape[0]))
+    img = cv2.resize(crop, (w, height), interpolation=cv2.INTER_AREA).astype(np.float32)
+    yy, xx = np.mgrid[0:height, 0:w]
+    r = ((xx - w / 2) / (0.5 * w)) ** 2 + ((yy - height / 2) / (0.5 * height)) ** 2
+    alpha = np.clip((1.0 - r) / 0.15, 0.0, 1.0)[..., None].astype(np.float32)
+    return img, alpha
+
+
+def face_positions(i: int, n_faces: int, width: int, height: int, fps: int,
+                   size: int) -> list[tuple[int, int]]:
+    """Top-left corners of the faces in frame i: each sweeps across the frame and back (period
+    12 s, phases spread), at its own height, so faces cross the corners and the centre."""
+    out = []
+    for k in range(n_faces):
+        phase = 2 * np.pi * (i / (12.0 * fps) + k / max(1, n_faces))
+        u = 0.5 - 0.5 * np.cos(phase)  # 0..1..0
+        x = u * (width - size)
+        y = (0.08 + 0.84 * (k + 0.5) / n_faces) * height - size / 2
+        out.append((int(round(x)), int(round(np.clip(y, 0, height - size)))))
+    return out
+
+
+def make_clip(path: str, minutes: float, width: int, height: int, fps: int,
+              faces: int = 2) -> str:
+    """A moving test pattern (gradients and a checkerboard: lines) with `faces` real faces
+    sweeping across it, and a tone; frames are generated one at a time."""
     n = int(round(minutes * 60 * fps))
     yy, xx = np.mgrid[0:height, 0:width]
     base = np.empty((height, width, 3), np.uint8)
     base[..., 0] = (xx * 255 // max(1, width - 1)).astype(np.uint8)
     base[..., 1] = (yy * 255 // max(1, height - 1)).astype(np.uint8)
     base[..., 2] = (((xx // 64) + (yy // 64)) % 2 * 180 + 40).astype(np.uint8)
+    size = int(round(0.25 * height))
+    sprite, alpha = _face_sprite(size) if faces else (None, None)
 
     def frames():
         for i in range(n):
-            yield np.roll(base, 4 * i, axis=1)
+            f = np.roll(base, 4 * i, axis=1)
+            for x, y in face_positions(i, faces, width, height, fps, sprite.shape[1]
+                                       if faces else 0):
+                h, w = sprite.shape[:2]
+                region = f[y:y + h, x:x + w].astype(np.float32)
+                f[y:y + h, x:x + w] = (alpha * sprite + (1 - alpha) * region).astype(np.uint8)
+            yield f
 
     t = time.time()
     V.tone_clip(path, frames(), width=width, height=height, fps=fps, audio_rate=48000,
                 preset="ultrafast", crf=23)
-    print(f"made {path}: {n} frames {width}x{height} @ {fps} fps in {time.time() - t:.0f} s",
-          flush=True)
+    print(f"made {path}: {n} frames {width}x{height} @ {fps} fps, {faces} faces, in "
+          f"{time.time() - t:.0f} s", flush=True)
     return path
 
 
@@ -75,52 +116,128 @@ def run(argv: list[str], stand_in: bool) -> tuple[int, float, float, str]:
     return p.returncode, usage.ru_maxrss / 1024.0, time.time() - t, tail
 
 
+def measure(clip: str, work: str, mode: str, args) -> dict:
+    """One `jaxwarp correct` run on `clip`: frames out, seconds, peak RSS, exit code."""
+    info = V.probe(clip)
+    out = os.path.join(work, f"out_{args.method}_{mode}.mp4")
+    argv = ["correct", clip, out, "--fov", "103", "--method", args.method, "-q",
+            "--x264-preset", "ultrafast", "--crf", "23"]
+    if mode != "-":
+        argv += ["--mode", mode]
+    code, peak, secs, tail = run(argv, args.core == "stand-in")
+    n = V.probe(out).frame_count if code == 0 and os.path.exists(out) else 0
+    if os.path.exists(out):
+        os.remove(out)
+    return dict(mode=mode, minutes=info.duration / 60.0, frames_in=info.frame_count, frames=n,
+                seconds=secs, peak=peak, code=code, tail=tail.strip(),
+                within=code == 0 and peak <= args.budget_mb and n == info.frame_count)
+
+
+def slope_mb_per_minute(rows: list[dict], mode: str) -> float | None:
+    """Least-squares slope of peak RSS against the clip's length, MB per minute."""
+    pts = [(r["minutes"], r["peak"]) for r in rows if r["mode"] == mode and r["code"] == 0]
+    if len({m for m, _ in pts}) < 2:
+        return None
+    return float(np.polyfit([m for m, _ in pts], [p for _, p in pts], 1)[0])
+
+
+def _versions() -> str:
+    import platform
+
+    out = [f"python {platform.python_version()}"]
+    for name in ("jax", "numpy", "av", "onnxruntime", "cv2"):
+        try:
+            out.append(f"{name} {__import__(name).__version__}")
+        except Exception:  # noqa: BLE001 - a missing optional package is just not listed
+            pass
+    return ", ".join(out)
+
+
+def write_results(path: str, rows: list[dict], args, command: str, load0, load1, t0) -> None:
+    """The runs as a markdown table, with the command, commit, versions and machine load."""
+    import platform
+
+    from _common import git_commit
+
+    lines = [
+        "# Peak memory of `jaxwarp correct` against the video's length",
+        "",
+        f"`{command}` at commit {git_commit()}: {args.width}x{args.height} at {args.fps} fps, "
+        f"{args.faces} real faces moving across a test pattern (plus an AAC tone), core "
+        f"{args.core}, method {args.method}; {platform.machine()}, {os.cpu_count()} cores, "
+        f"load average {load0[0]:.1f} / {load0[1]:.1f} / {load0[2]:.1f} at the start and "
+        f"{load1[0]:.1f} / {load1[1]:.1f} / {load1[2]:.1f} at the end, "
+        f"{(time.time() - t0) / 60:.0f} min in all; {_versions()}.",
+        "",
+        "Peak RSS is the child process's own (`wait4`), budget "
+        f"{args.budget_mb:.0f} MB.",
+        "",
+        "| mode | minutes | frames in | frames out | seconds | fps | peak RSS (MB) | within |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(f"| {r['mode']} | {r['minutes']:.2f} | {r['frames_in']} | {r['frames']} | "
+                     f"{r['seconds']:.0f} | {r['frames'] / max(r['seconds'], 1e-9):.1f} | "
+                     f"{r['peak']:.0f} | {'yes' if r['within'] else 'NO'}"
+                     + ("" if r["code"] == 0 else f" (exit {r['code']})") + " |")
+    lines.append("")
+    for mode in dict.fromkeys(r["mode"] for r in rows):
+        k = slope_mb_per_minute(rows, mode)
+        if k is not None:
+            lines.append(f"- {mode}: peak RSS slope {k:+.1f} MB per minute of video.")
+    with open(path, "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--clip", help="an existing video to measure (default: make one)")
-    ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--minutes", type=float, nargs="+", default=[10.0],
+                    help="clip lengths to make and measure (default 10)")
     ap.add_argument("--width", type=int, default=1920)
     ap.add_argument("--height", type=int, default=1080)
     ap.add_argument("--fps", type=int, default=30)
+    ap.add_argument("--faces", type=int, default=2, help="real faces moving in the clip (0: none)")
     ap.add_argument("--modes", nargs="+", default=["full", "window"])
     ap.add_argument("--method", default="ours")
     ap.add_argument("--core", choices=("real", "stand-in"), default="real")
     ap.add_argument("--budget-mb", type=float, default=2048.0)
     ap.add_argument("--workdir", default=None, help="where the clip and outputs go (default tmp)")
+    ap.add_argument("--results", default=None, help="write a markdown table here")
     args = ap.parse_args()
+    command = "python bench/video_memory.py " + " ".join(
+        a for a in sys.argv[1:] if not a.startswith("--workdir") and a != args.workdir)
 
+    t0, load0 = time.time(), os.getloadavg()
     work = args.workdir or tempfile.mkdtemp(prefix="jaxwarp-mem-")
     os.makedirs(work, exist_ok=True)
-    clip = args.clip or make_clip(os.path.join(work, "long.mp4"), args.minutes, args.width,
-                                  args.height, args.fps)
-    info = V.probe(clip)
-    print(f"clip: {info.width}x{info.height}, {info.frame_count} frames, {info.duration:.0f} s, "
-          f"audio {info.audio_codec}", flush=True)
     modes = args.modes if args.method in ("ours",) else ["-"]
-    ok = True
+    rows: list[dict] = []
     print(f"{'method':>14} {'mode':>8} {'frames':>7} {'seconds':>8} {'fps':>6} {'peak MB':>8}  "
-          f"within {args.budget_mb:.0f} MB")
+          f"within {args.budget_mb:.0f} MB", flush=True)
+    for minutes in ([None] if args.clip else args.minutes):
+        clip = args.clip or make_clip(os.path.join(work, f"clip_{minutes:g}min.mp4"), minutes,
+                                      args.width, args.height, args.fps, args.faces)
+        for mode in modes:
+            r = measure(clip, work, mode, args)
+            rows.append(r)
+            print(f"{args.method:>14} {mode:>8} {r['frames']:>7} {r['seconds']:>8.0f} "
+                  f"{r['frames'] / max(r['seconds'], 1e-9):>6.1f} {r['peak']:>8.0f}  "
+                  f"{'yes' if r['within'] else 'NO'}"
+                  + ("" if r["code"] == 0 else f"  (exit {r['code']}: {r['tail']})"), flush=True)
+            if args.results:
+                write_results(args.results, rows, args, command, load0, os.getloadavg(), t0)
+        if not args.clip:
+            os.remove(clip)
     for mode in modes:
-        out = os.path.join(work, f"out_{args.method}_{mode}.mp4")
-        argv = ["correct", clip, out, "--fov", "103", "--method", args.method, "-q",
-                "--x264-preset", "ultrafast", "--crf", "23"]
-        if mode != "-":
-            argv += ["--mode", mode]
-        code, peak, secs, tail = run(argv, args.core == "stand-in")
-        n = V.probe(out).frame_count if code == 0 and os.path.exists(out) else 0
-        within = code == 0 and peak <= args.budget_mb and n == info.frame_count
-        ok &= within
-        print(f"{args.method:>14} {mode:>8} {n:>7} {secs:>8.0f} {n / max(secs, 1e-9):>6.1f} "
-              f"{peak:>8.0f}  {'yes' if within else 'NO'}" + ("" if code == 0 else
-                                                             f"  (exit {code}: {tail.strip()})"),
-              flush=True)
-        if os.path.exists(out):
-            os.remove(out)
+        k = slope_mb_per_minute(rows, mode)
+        if k is not None:
+            print(f"{mode}: peak RSS slope {k:+.1f} MB per minute of video", flush=True)
     if not args.workdir:
         import shutil
 
         shutil.rmtree(work, ignore_errors=True)
-    return 0 if ok else 1
+    return 0 if all(r["within"] for r in rows) else 1
 
 
 if __name__ == "__main__":
