@@ -78,3 +78,17 @@ def test_windowed_solve_matches_the_whole_mesh_solve():
     assert bool(a.ok) and bool(c.ok)
     assert float(jnp.abs(a.X).max()) > 1.0  # the faces are corrected
     np.testing.assert_allclose(np.asarray(c.X), np.asarray(a.X), atol=2 * CFG.tol_px)
+
+
+def test_the_window_per_block_shape_only_grows():
+    from jaxwarp.solve._core import _WINDOWS, _window
+
+    b = _block(jnp.float32)
+    key = (CFG, b.fw.shape, b.line_rows.shape)
+    _WINDOWS.pop(key, None)
+    big = _window(b, CFG)
+    # a block of the same shape whose faces are smaller keeps the larger window: no recompile
+    small = b.__class__(**{**{f: getattr(b, f) for f in b.__dataclass_fields__},
+                          "fw": b.fw.at[..., :, 3:].set(0.0).at[..., 3:, :].set(0.0)})
+    assert face_window(small) < big
+    assert _window(small, CFG) == big

@@ -52,18 +52,31 @@ def _make_data(block: Block, cfg: Config, window=None) -> _Data:
     return _Data(block, rel, stencil(block, cfg, rel), make_preconditioner(block, cfg, rel))
 
 
+_WINDOWS: dict = {}  # the largest face window used per block shape and config: it only grows
+
+
+def _window(block: Block, cfg: Config) -> tuple[int, int]:
+    key = (cfg, block.fw.shape, block.line_rows.shape)
+    wr, wc = face_window(block)
+    old = _WINDOWS.get(key, (0, 0))
+    _WINDOWS[key] = win = (max(wr, old[0]), max(wc, old[1]))
+    return win
+
+
 def solve_block(block: Block, y0, cfg: Config) -> BlockSolution:
     """Minimise Eq. total_cost_video over one block, starting from y0 = (X, theta).
 
-    Compiled once per block shape, config and face window (`face_window`, a few sizes); the
-    window is read from the block on the host, so call it with concrete arrays, not under jit.
+    Compiled once per block shape, config and face window (`face_window`: a few sizes, and per
+    block shape it only grows, so a face that comes closer costs a compile or two, not one per
+    size). The window is read from the block on the host: call it with concrete arrays, not
+    under jit.
     """
-    return _solve(block, y0, cfg, face_window(block))
+    return _solve(block, y0, cfg, _window(block, cfg))
 
 
 def lower_solve_block(block: Block, y0, cfg: Config):
     """`jax.jit(...).lower` of the solve of this block: `.compile()` it to time the compile."""
-    return _solve.lower(block, y0, cfg=cfg, window=face_window(block))
+    return _solve.lower(block, y0, cfg=cfg, window=_window(block, cfg))
 
 
 def compile_count() -> int:
