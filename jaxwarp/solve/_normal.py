@@ -198,9 +198,22 @@ def stencil(block: Block, cfg: Config, rel: FaceGeometry) -> Stencil:
     """The `Stencil` of a block: the line rows' Gram matrices per quad, scattered to vertex pairs,
     plus the smoothness, bending, boundary and face-diagonal terms."""
     L = block.line_rows  # (T, Rq, Cq, K, 8), corner order (0,0), (0,1), (1,0), (1,1)
-    G = jnp.einsum("trcki,trckj->trcij", L, L)  # (T, Rq, Cq, 8, 8)
-    blk = lambda a, b: G[..., 2 * a:2 * a + 2, 2 * b:2 * b + 2]  # noqa: E731
-    dt = G.dtype
+    dt = L.dtype
+    # the Gram matrix sum_k g_k g_k^T of every quad, entry by entry from the rows laid out
+    # planar (K, 8, T, Rq, Cq): elementwise products XLA fuses (a batched 8 x 8 einsum is 4x slower)
+    P = jnp.moveaxis(L, (-2, -1), (0, 1))
+    gram = {}
+
+    def g(i, j):
+        i, j = min(i, j), max(i, j)
+        if (i, j) not in gram:
+            gram[i, j] = sum(P[k, i] * P[k, j] for k in range(P.shape[0]))
+        return gram[i, j]
+
+    def blk(a, b):  # the 2 x 2 block of corners a, b: (T, Rq, Cq, 2, 2)
+        return jnp.stack([jnp.stack([g(2 * a + p, 2 * b + q) for q in range(2)], -1)
+                          for p in range(2)], -2)
+
     # self blocks: each vertex is one corner of up to four quads
     s00 = (_pad_rc(blk(0, 0), (0, 1), (0, 1)) + _pad_rc(blk(1, 1), (0, 1), (1, 0))
            + _pad_rc(blk(2, 2), (1, 0), (0, 1)) + _pad_rc(blk(3, 3), (1, 0), (1, 0)))
