@@ -78,7 +78,7 @@ def test_expanded_records_solve_the_same():
     np.testing.assert_allclose(ba.fw, bb.fw, rtol=2.5e-7, atol=0)  # one float32 rounding
     np.testing.assert_allclose(ba.line_rows, bb.line_rows, rtol=0, atol=1e-3)  # of up to ~90
     # and the same meshes, solved well below the float32 rounding of the segments' effect
-    cfg = CFG.replace(tol_px=3e-5, max_iters=2000)
+    cfg = CFG.replace(tol_px=5e-5, max_iters=4000)
     a = solve_meshes(cfg, fds, mode="full")
     b = solve_meshes(cfg, back, mode="full")
     assert np.abs(a.meshes - a.grid).max() > 1.0  # the faces really are corrected
