@@ -136,7 +136,8 @@ def line_residual(X, block: Block):
     Since the undeformed quad reproduces l_hat exactly, n_hat . (Q_q k) = n_hat . (X_q k).
     Returns sqrt(lambda_l) n_hat . (X_q k) per quad and row, (T, R-1, C-1, K).
     """
-    return jnp.sum(block.line_rows * quad_corners(X)[..., None, :], axis=-1)
+    # one contraction: a broadcast product and a sum is 5x slower here, and so is its transpose
+    return jnp.einsum("trcki,trci->trck", block.line_rows, quad_corners(X))
 
 
 def residuals(y, block: Block, cfg: Config):
