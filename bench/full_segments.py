@@ -59,7 +59,7 @@ def main() -> int:
                     help="segment,margin pairs")
     ap.add_argument("--results", default=None, help="write a markdown table here")
     args = ap.parse_args()
-    load0, t0 = os.getloadavg(), time.time()
+    load0, t0, commit = os.getloadavg(), time.time(), git_commit()  # the code this run uses
     cfg = jaxwarp.make_config(args.preset, height=args.height, width=args.width)
     fds = clip(args.frames, args.height, args.width, cfg)
     ref, secs = meshes(cfg, fds, args.frames, 0)
@@ -78,7 +78,7 @@ def main() -> int:
         lines = [
             "# Full mode in segments against one joint block",
             "",
-            f"`{cmd}` at commit {git_commit()}: {args.frames} frames at {args.width}x"
+            f"`{cmd}` at commit {commit}: {args.frames} frames at {args.width}x"
             f"{args.height}, preset {args.preset} ({cfg.cols} x {cfg.rows} mesh, lambda_t "
             f"{cfg.temporal:g}); {os.cpu_count()} cores, load average {load0[0]:.1f} at the start "
             f"and {load1[0]:.1f} at the end, {(time.time() - t0) / 60:.0f} min; jax "

@@ -153,16 +153,15 @@ def _versions() -> str:
     return ", ".join(out)
 
 
-def write_results(path: str, rows: list[dict], args, command: str, load0, load1, t0) -> None:
+def write_results(path: str, rows: list[dict], args, command: str, commit: str, load0, load1,
+                  t0) -> None:
     """The runs as a markdown table, with the command, commit, versions and machine load."""
     import platform
-
-    from _common import git_commit
 
     lines = [
         "# Peak memory of `jaxwarp correct` against the video's length",
         "",
-        f"`{command}` at commit {git_commit()}: {args.width}x{args.height} at {args.fps} fps, "
+        f"`{command}` at commit {commit}: {args.width}x{args.height} at {args.fps} fps, "
         f"{args.faces} real faces moving across a test pattern (plus an AAC tone), core "
         f"{args.core}, method {args.method}; {platform.machine()}, {os.cpu_count()} cores, "
         f"load average {load0[0]:.1f} / {load0[1]:.1f} / {load0[2]:.1f} at the start and "
@@ -208,7 +207,9 @@ def main() -> int:
     command = "python bench/video_memory.py " + " ".join(
         a for a in sys.argv[1:] if not a.startswith("--workdir") and a != args.workdir)
 
-    t0, load0 = time.time(), os.getloadavg()
+    from _common import git_commit
+
+    t0, load0, commit = time.time(), os.getloadavg(), git_commit()  # the code this run uses
     work = args.workdir or tempfile.mkdtemp(prefix="jaxwarp-mem-")
     os.makedirs(work, exist_ok=True)
     modes = args.modes if args.method in ("ours",) else ["-"]
@@ -226,7 +227,8 @@ def main() -> int:
                   f"{'yes' if r['within'] else 'NO'}"
                   + ("" if r["code"] == 0 else f"  (exit {r['code']}: {r['tail']})"), flush=True)
             if args.results:
-                write_results(args.results, rows, args, command, load0, os.getloadavg(), t0)
+                write_results(args.results, rows, args, command, commit, load0, os.getloadavg(),
+                              t0)
         if not args.clip:
             os.remove(clip)
     for mode in modes:
