@@ -2,9 +2,11 @@
 
 Videos are streamed: frames are decoded, processed and encoded as they go. `--mode window`,
 `sequential` and `per_frame` make one pass holding about past + lookahead frames; `--mode full`
-makes two passes (perception and the solve keep only tracks, lines and meshes; then the video is
-decoded again to render). The output is written to a temporary file beside OUT and renamed at the
-end; the audio is copied untouched; fps, timestamps, rotation and container tags are kept.
+makes two passes (perception keeps a compact record per frame: faces, cropped face regions, line
+segments; then the joint solve runs block by block and each block's frames are decoded again,
+rendered and written as it is solved), so memory stays flat in the video's length. The output is
+written to a temporary file beside OUT and renamed at the end; the audio is copied untouched; fps,
+timestamps, rotation and container tags are kept.
 
 Errors are one line on stderr and a non-zero exit status (1; 2 for usage errors; 130 when
 interrupted).
