@@ -134,6 +134,9 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--no-lsmr", action="store_true")
     ap.add_argument("--presets", nargs="*", default=["paper", "default"])
+    ap.add_argument("--ref-max-n", type=int, default=None,
+                    help="skip the float64 reference above this N (the table then gives the "
+                         "solver's own error estimate, marked 'est.')")
     args = ap.parse_args()
     sizes = args.sizes or ([30, 100] if args.quick else [30, 100, 300, 1000])
     print(f"# bench/solve.py  ({platform.processor() or platform.machine()}, "
@@ -148,10 +151,13 @@ def main():
             block = build(cfg, data, jnp.float32)
             sol, compile_s, steady, _ = timed_solve(block, cfg, args.repeats)
             X = np.asarray(sol.X, np.float64)[:n]
-            Xref, kind = reference(block, cfg, n, direct_ok=preset == "paper" and n <= 30)
-            err = float(np.abs(X - Xref).max())
+            if args.ref_max_n is not None and n > args.ref_max_n:
+                Xref, kind, err = None, "est.", float(sol.error_px)
+            else:
+                Xref, kind = reference(block, cfg, n, direct_ok=preset == "paper" and n <= 30)
+                err = float(np.abs(X - Xref).max())
             lsmr_cols = ("–",) * 8
-            if preset == "paper" and n <= 300 and not args.no_lsmr:
+            if preset == "paper" and n <= 300 and not args.no_lsmr and Xref is not None:
                 A, b = assemble(block, cfg)
                 lsmr_cols = ()
                 for AA, bb in ((A, b), paper_parameters(A, b, block)[:2]):
