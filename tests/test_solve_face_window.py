@@ -52,9 +52,8 @@ def test_window_covers_every_region_and_is_small():
 
 
 def test_window_sizes_are_few():
-    assert [_bucket_up(n, 100) for n in (1, 4, 5, 7, 9, 13, 17, 30, 33)] == [
-        4, 4, 6, 8, 12, 16, 24, 32, 48]
-    assert _bucket_up(40, 25) == 25
+    assert [_bucket_up(n, 49) for n in (1, 13, 14, 25, 26, 49, 60)] == [13, 13, 25, 25, 49, 49, 49]
+    assert {_bucket_up(n, 65) for n in range(1, 66)} == {17, 33, 65}
 
 
 def test_windowed_operator_and_preconditioner_match_the_whole_mesh(x64):

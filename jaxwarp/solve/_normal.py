@@ -62,11 +62,12 @@ class FaceGeometry(eqx.Module):
 
 
 def _bucket_up(n: int, cap: int) -> int:
-    """n rounded up to 4, 6, 8, 12, 16, 24, ... (few distinct window shapes), at most cap."""
-    b = 4
-    while b < n:
-        b = b * 3 // 2 if (b & (b - 1)) == 0 else b * 4 // 3
-    return min(b, cap)
+    """n rounded up to a quarter, a half or all of cap: three window sizes per axis at most, so
+    that a face growing across the frame costs two compiles at most."""
+    for level in (-(-cap // 4), -(-cap // 2), cap):
+        if n <= level:
+            return level
+    return cap
 
 
 def face_window(block: Block) -> tuple[int, int]:
