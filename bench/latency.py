@@ -50,7 +50,7 @@ import jaxwarp  # noqa: E402
 from jaxwarp import metrics  # noqa: E402
 from jaxwarp.baselines import fir_filter_meshes, fir_taps  # noqa: E402
 from jaxwarp.solve import StreamingSolver  # noqa: E402
-from jaxwarp.solve._core import compile_count  # noqa: E402
+from jaxwarp.solve._core import compile_count, solve_block  # noqa: E402
 from jaxwarp.synthetic import make_scene  # noqa: E402
 
 RESULTS = os.path.join(ROOT, "bench", "results")
