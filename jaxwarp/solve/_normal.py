@@ -1,8 +1,11 @@
 """The normal-equations operator J^T J of the energy as a fused stencil, and its preconditioner.
 
-`normal_mv` applies J^T J to (X, theta) with shifted-array arithmetic only (no gathers or scatters),
-which is what makes a matrix-free CG fast on a CPU. tests/test_solve_normal_operator.py proves it equal to
-J^T J taken from the residual functions by jax.linearize / jax.linear_transpose.
+`normal_mv` applies J^T J to (X, theta): its spatial part (smoothness, bending, boundary, lines and
+the face diagonal) is a 9-point stencil of 2 x 2 blocks (`Stencil`), built once per solve and
+applied with shifted-array arithmetic; the face term's coupling to the similarities works in small
+windows around each face region (`face_window`: a gather and a small scatter-add). That is what
+makes a matrix-free CG fast on a CPU. tests/test_solve_normal_operator.py proves it equal to J^T J
+taken from the residual functions by jax.linearize / jax.linear_transpose.
 
 The preconditioner solves the face-free, line-free part H0 of the operator exactly. H0 is the
 smoothness, edge-bending, boundary and temporal terms: per coordinate it is a Kronecker sum of a
