@@ -11,7 +11,7 @@ import numpy as np
 
 from ._config import Config, make_config
 from .energy import FrameData, frame_data, validate_boxes
-from .solve import MODES, solve_meshes
+from .solve import MODES, check_stride, solve_meshes
 
 __all__ = ["CorrectionResult", "correct_video", "correct_image", "check_frames", "check_focal"]
 
@@ -162,9 +162,7 @@ def correct_video(frames, focal, *, faces=None, masks=None, lines=None, mode="fu
     for name, v in (("past", past), ("lookahead", lookahead)):
         if int(v) != v or v < 0:
             raise ValueError(f"{name} must be an integer >= 0, got {v!r}")
-    if int(stride) != stride or not 1 <= stride <= (lookahead + 1 if mode in ("window", "sequential") else 1):
-        raise ValueError(f"stride must be an integer from 1 to lookahead + 1 in window and "
-                         f"sequential modes (1 otherwise), got {stride!r}")
+    check_stride(stride, mode, lookahead)  # before perception runs
     cfg = make_config(preset, height=H, width=W, **overrides)
     faces = _check_per_frame("faces", faces, n)
     lines = _check_per_frame("lines", lines, n)

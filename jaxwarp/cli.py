@@ -634,10 +634,13 @@ def cmd_correct(args) -> int:
         raise CLIError(f"--strength must be in [0, 1], got {args.strength:g}")
     if args.past < 0 or args.lookahead < 0:
         raise CLIError("--past and --lookahead must be >= 0")
-    if args.stride != 1 and not (args.mode in ("window", "sequential")
-                                 and 1 <= args.stride <= args.lookahead + 1):
-        raise CLIError(f"--stride must be from 1 to lookahead + 1 = {args.lookahead + 1}, with "
-                       f"--mode window or sequential; got {args.stride} with --mode {args.mode}")
+    if args.stride != 1:  # the solver (and jax) is imported only when a stride is asked for
+        from .solve import check_stride
+
+        try:
+            check_stride(args.stride, args.mode, args.lookahead)
+        except ValueError as exc:
+            raise CLIError(f"--stride: {exc} (--mode {args.mode})") from exc
     _check_paths(inp, out)
     if V.is_image_path(inp) and os.path.isfile(inp):
         return _correct_photo(args)

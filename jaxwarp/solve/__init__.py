@@ -20,6 +20,7 @@ from ._modes import (
     SlotAssigner,
     SolveResult,
     StreamingSolver,
+    check_stride,
     full_segments,
     solve_meshes,
     time_bucket,

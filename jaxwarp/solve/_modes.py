@@ -32,7 +32,8 @@ from ..projection import uniform_grid
 from ._core import identity_start, solve_block
 
 __all__ = ["SolveResult", "SlotAssigner", "StreamingSolver", "solve_meshes", "MODES",
-           "time_bucket", "Segment", "full_segments", "FULL_SEGMENT", "FULL_MARGIN"]
+           "time_bucket", "Segment", "full_segments", "FULL_SEGMENT", "FULL_MARGIN",
+           "check_stride"]
 
 MODES = ("full", "window", "sequential", "per_frame")
 _MIN_F = 2
@@ -241,6 +242,16 @@ def full_segments(cfg: Config, frames: Sequence, segment: int | None = None,
         s = end
 
 
+def check_stride(stride, mode: str, lookahead: int) -> int:
+    """The frames one streaming solve emits: 1 to lookahead + 1 in window and sequential modes,
+    1 in the others (they emit as they solve). Raises ValueError otherwise."""
+    hi = int(lookahead) + 1 if mode in ("window", "sequential") else 1
+    if int(stride) != stride or not 1 <= stride <= hi:
+        raise ValueError(f"stride must be an integer from 1 to {hi} (lookahead + 1 in window and "
+                         f"sequential modes, 1 otherwise), got {stride!r} in mode {mode}")
+    return int(stride)
+
+
 def solve_meshes(cfg: Config, frames: list[FrameData], mode: str = "full", past: int = 8,
                  lookahead: int = 8, *, stride: int = 1) -> SolveResult:
     """Solve the meshes of a video given its per-frame data, in one of `MODES`.
@@ -249,6 +260,7 @@ def solve_meshes(cfg: Config, frames: list[FrameData], mode: str = "full", past:
     """
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    stride = check_stride(stride, mode, lookahead)
     n = len(frames)
     if n == 0:
         raise ValueError("no frames to solve")
@@ -324,11 +336,7 @@ class StreamingSolver:
             past = 0
         if mode == "per_frame":
             past = lookahead = 0
-        stride = int(stride)
-        if not 1 <= stride <= lookahead + 1:
-            raise ValueError(f"stride must be between 1 and lookahead + 1 = {lookahead + 1}, "
-                             f"got {stride}")
-        self.stride = stride
+        self.stride = check_stride(stride, mode, lookahead)
         self.cfg, self.mode, self.past, self.lookahead = cfg, mode, past, lookahead
         self.T = past + lookahead + 1
         self._temporal = mode != "per_frame"
