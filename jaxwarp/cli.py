@@ -1022,11 +1022,14 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--method", choices=B.METHODS, default="ours",
                    help="ours (default) or a baseline of the paper's comparisons")
     m.add_argument("--mode", choices=MODES, default="full",
-                   help="ours: full (two passes, joint solve; default), window, sequential, "
-                        "per_frame")
+                   help="ours: full (two passes, joint solve; default); sequential (streams "
+                        "with --lookahead frames of latency; the steadiest streaming mode); "
+                        "window (the paper's window of --past free past frames and --lookahead "
+                        "future ones: it re-solves frames already shown and wobbles more); "
+                        "per_frame (Shih et al. 2019)")
     m.add_argument("--past", type=int, default=8, help="window mode: past frames (default 8)")
     m.add_argument("--lookahead", type=int, default=8,
-                   help="window mode: future frames (default 8)")
+                   help="window / sequential: future frames, the latency in frames (default 8)")
     m.add_argument("--stride", type=int, default=1,
                    help="window / sequential: frames emitted per solve (default 1); S is about "
                         "S times faster, frame n + j of a run sees lookahead - j frames ahead")
