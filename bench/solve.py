@@ -10,7 +10,8 @@ lines (bench/_problems.py), at the `paper` mesh (33x25) and the `default` mesh:
 - SciPy's LSMR (the paper's solver) on the same assembled energy, with scaled columns, at the
   loosest atol = btol that brings it within 0.01 px of the reference: time and vertex error.
   Twice: in our variables (similarities about the face centres) and in the paper's (about the
-  image origin; `paper_parameters`, the same function after an affine change of variables).
+  image origin; `jaxwarp.energy._assemble.paper_parameters`, the same function after an affine
+  change of variables, checked in tests/test_energy_paper_parameters.py).
 
     python bench/solve.py                 # N = 30, 100, 300, 1000
     python bench/solve.py --quick         # N = 30, 100
@@ -35,7 +36,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _problems import problem  # noqa: E402
 
 from jaxwarp.energy import rows_bucket, stack_block  # noqa: E402
-from jaxwarp.energy._assemble import assemble, unflatten  # noqa: E402
+from jaxwarp.energy._assemble import assemble, paper_parameters, unflatten  # noqa: E402
 from jaxwarp.solve import SlotAssigner, identity_start, solve_block, time_bucket  # noqa: E402
 from jaxwarp.energy import bucket  # noqa: E402
 
@@ -77,35 +78,6 @@ def reference(block32, cfg, n, direct_ok):
     cfg64 = cfg.replace(tol_px=1e-9, max_iters=4000)
     sol = solve_block(b64, identity_start(b64), cfg64)
     return np.asarray(sol.X)[:n], "pcg-f64"
-
-
-def paper_parameters(A, b, block):
-    """The same energy in the paper's similarity variables (a, b, t) about the image origin.
-
-    Ours are written about each face centre u_bar: t_ours = t_paper - u_bar + S u_bar. That is the
-    affine change of variables y_ours = Q y_paper + h, so ||A y_ours - b|| = ||A Q y_paper - (b - A h)||
-    is the very same function; only the columns of a and b now carry absolute stereographic
-    positions (~500 px), as in the paper's own formulation.
-    """
-    import scipy.sparse as sp
-
-    T, R, C, _ = block.dstereo.shape
-    F = block.fw.shape[1]
-    nX = T * R * C * 2
-    cen = np.asarray(block.fcen, np.float64).reshape(-1, 2)
-    rows, cols, vals = list(range(nX)), list(range(nX)), [1.0] * nX
-    h = np.zeros(A.shape[1])
-    for i, (ux, uy) in enumerate(cen):
-        o = nX + 4 * i
-        # a, b, t_x = t_px + a ux + b uy - ux, t_y = t_py - b ux + a uy - uy
-        for r_, c_, v in ((0, 0, 1.0), (1, 1, 1.0), (2, 2, 1.0), (3, 3, 1.0), (2, 0, ux),
-                          (2, 1, uy), (3, 0, uy), (3, 1, -ux)):
-            rows.append(o + r_)
-            cols.append(o + c_)
-            vals.append(v)
-        h[o + 2], h[o + 3] = -ux, -uy
-    Q = sp.csr_matrix((vals, (rows, cols)), shape=(A.shape[1], A.shape[1]))
-    return (A @ Q).tocsr(), b - A @ h, Q, h
 
 
 def lsmr_scaled(A, b, block, n, Xref, target=0.01):

@@ -14,7 +14,7 @@ import numpy as np
 from .._config import Config
 from ._data import Block
 
-__all__ = ["assemble", "unflatten"]
+__all__ = ["assemble", "paper_parameters", "unflatten"]
 
 
 def unflatten(y: np.ndarray, block: Block):
@@ -117,3 +117,34 @@ def assemble(block: Block, cfg: Config):
     n = nX + T * F * 4
     A = sp.csr_matrix((vals, (rows, cols)), shape=(len(rhs), n))
     return A, np.asarray(rhs)
+
+
+def paper_parameters(A, b: np.ndarray, block: Block):
+    """The same energy in the paper's similarity variables: Eq. face_term as printed, S_k u_i + t_k
+    with u_i absolute, i.e. about the image origin. Returns (A Q, b - A h, Q, h).
+
+    Ours are written about each face centre u_bar (`similarity_target`): t_ours = t_paper - u_bar
+    + S u_bar, with S = [[a, b], [-b, a]]. That is the affine change of variables y_ours = Q y_paper
+    + h, so ||A y_ours - b|| = ||A Q y_paper - (b - A h)|| is the very same function; only the
+    columns of a and b now carry absolute stereographic positions (~500 px), as in the paper's own
+    formulation. bench/solve.py runs LSMR on both.
+    """
+    import scipy.sparse as sp
+
+    T, R, C, _ = block.dstereo.shape
+    F = block.fw.shape[1]
+    nX = T * R * C * 2
+    cen = np.asarray(block.fcen, np.float64).reshape(-1, 2)
+    rows, cols, vals = list(range(nX)), list(range(nX)), [1.0] * nX
+    h = np.zeros(A.shape[1])
+    for i, (ux, uy) in enumerate(cen):
+        o = nX + 4 * i
+        # a, b, t_x = t_px + a ux + b uy - ux, t_y = t_py - b ux + a uy - uy
+        for r_, c_, v in ((0, 0, 1.0), (1, 1, 1.0), (2, 2, 1.0), (3, 3, 1.0), (2, 0, ux),
+                          (2, 1, uy), (3, 0, uy), (3, 1, -ux)):
+            rows.append(o + r_)
+            cols.append(o + c_)
+            vals.append(v)
+        h[o + 2], h[o + 3] = -ux, -uy
+    Q = sp.csr_matrix((vals, (rows, cols)), shape=(A.shape[1], A.shape[1]))
+    return (A @ Q).tocsr(), b - A @ h, Q, h
