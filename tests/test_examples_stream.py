@@ -1,0 +1,35 @@
+"""examples/stream.py, the frame-by-frame pipeline: every frame out, corrected, with the audio."""
+
+import importlib.util
+import os
+
+import numpy as np
+
+from jaxwarp import video
+from jaxwarp.synthetic import make_scene
+
+EXAMPLE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples",
+                       "stream.py")
+
+
+def _example():
+    spec = importlib.util.spec_from_file_location("jaxwarp_example_stream", EXAMPLE)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_stream_example_keeps_every_frame_and_the_audio(tmp_path):
+    scene = make_scene(320, 240, 7, heads=2, fov=105.0, seed=0)
+    src = video.tone_clip(str(tmp_path / "in.mp4"), list(scene.frames), width=320, height=240)
+    dst = str(tmp_path / "out.mp4")
+    n = _example().correct_stream(src, dst, fov=105.0, lookahead=2)
+    si, oi = video.probe(src), video.probe(dst, exact_count=True)
+    assert n == oi.frame_count == si.frame_count == 7
+    assert oi.fps == si.fps and oi.display_size == si.display_size
+    assert oi.has_audio and abs(oi.audio_duration - si.audio_duration) < 1e-3
+    a, b = video.read_video(src), video.read_video(dst)
+    # the faces and the lines near them moved: pixels that change by more than 40 levels (coding
+    # noise alone: about 3e-5 of them; here about 2 %)
+    assert (np.abs(a.astype(int) - b.astype(int)).max(axis=-1) > 40).mean() > 0.005
+    assert not [f for f in os.listdir(tmp_path) if f.startswith(".")]  # no partial file left
