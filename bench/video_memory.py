@@ -2,7 +2,8 @@
 
 Makes a clip (default: 10 minutes of 1080p at 30 fps with an AAC tone, about 18,000 frames), then
 runs `jaxwarp correct` on it in a subprocess per mode and reports each run's peak RSS (the child's
-own, from wait4), wall time and whether it is within the budget (default 2 GB).
+own, from wait4), its RSS over the run (the largest sample in each quarter of the run time), wall
+time and whether it is within the budget (default 2 GB).
 
     python bench/video_memory.py                         # 10 min 1080p, full + window, real core
     python bench/video_memory.py --minutes 0.5 1 2 --results bench/results/video_memory.md
@@ -96,8 +97,32 @@ def make_clip(path: str, minutes: float, width: int, height: int, fps: int,
     return path
 
 
-def run(argv: list[str], stand_in: bool) -> tuple[int, float, float, str]:
-    """Run the CLI in a child; returns (exit code, peak RSS MB, seconds, stderr tail)."""
+def _rss_mb(pid: int) -> float | None:
+    """A live process's resident set size (Linux /proc), MB; None where it cannot be read."""
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return None
+
+
+def quarter_peaks(samples: list[tuple[float, float]], seconds: float) -> list[float | None]:
+    """The largest RSS sample in each quarter of the run's time, MB (None: no sample there)."""
+    out: list[float | None] = [None] * 4
+    for t, mb in samples:
+        q = min(3, int(4 * t / max(seconds, 1e-9)))
+        out[q] = mb if out[q] is None else max(out[q], mb)
+    return out
+
+
+def run(argv: list[str], stand_in: bool, every: float = 2.0):
+    """Run the CLI in a child; returns (exit code, peak RSS MB, seconds, stderr tail, samples):
+    the peak is the child's own (wait4), `samples` its RSS every `every` s as (seconds, MB)."""
+    import threading
+
     env = dict(os.environ)
     if stand_in:
         env["PYTHONPATH"] = os.pathsep.join([os.path.join(ROOT, "tests"), ROOT,
@@ -107,13 +132,26 @@ def run(argv: list[str], stand_in: bool) -> tuple[int, float, float, str]:
         env["PYTHONPATH"] = os.pathsep.join([ROOT, env.get("PYTHONPATH", "")])
         cmd = [sys.executable, "-m", "jaxwarp", *argv]
     t = time.time()
+    samples: list[tuple[float, float]] = []
+    done = threading.Event()
     with tempfile.TemporaryFile(mode="w+") as err:
         p = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=err)
+
+        def sample():
+            while not done.wait(every):
+                mb = _rss_mb(p.pid)
+                if mb is not None:
+                    samples.append((time.time() - t, mb))
+
+        sampler = threading.Thread(target=sample, daemon=True)
+        sampler.start()
         _, status, usage = os.wait4(p.pid, 0)
+        done.set()
+        sampler.join()
         p.returncode = os.waitstatus_to_exitcode(status)
         err.seek(0)
         tail = err.read()[-400:]
-    return p.returncode, usage.ru_maxrss / 1024.0, time.time() - t, tail
+    return p.returncode, usage.ru_maxrss / 1024.0, time.time() - t, tail, samples
 
 
 def measure(clip: str, work: str, mode: str, args) -> dict:
@@ -124,12 +162,13 @@ def measure(clip: str, work: str, mode: str, args) -> dict:
             "--x264-preset", "ultrafast", "--crf", "23"]
     if mode != "-":
         argv += ["--mode", mode]
-    code, peak, secs, tail = run(argv, args.core == "stand-in")
+    code, peak, secs, tail, samples = run(argv, args.core == "stand-in", args.sample_every)
     n = V.probe(out).frame_count if code == 0 and os.path.exists(out) else 0
     if os.path.exists(out):
         os.remove(out)
     return dict(mode=mode, minutes=info.duration / 60.0, frames_in=info.frame_count, frames=n,
                 seconds=secs, peak=peak, code=code, tail=tail.strip(),
+                quarters=quarter_peaks(samples, secs),
                 within=code == 0 and peak <= args.budget_mb and n == info.frame_count)
 
 
@@ -153,6 +192,10 @@ def _versions() -> str:
     return ", ".join(out)
 
 
+def _quarters(r: dict) -> str:
+    return " / ".join("–" if q is None else f"{q:.0f}" for q in r.get("quarters", [None] * 4))
+
+
 def write_results(path: str, rows: list[dict], args, command: str, commit: str, load0, load1,
                   t0) -> None:
     """The runs as a markdown table, with the command, commit, versions and machine load."""
@@ -169,15 +212,19 @@ def write_results(path: str, rows: list[dict], args, command: str, commit: str, 
         f"{(time.time() - t0) / 60:.0f} min in all; {_versions()}.",
         "",
         "Peak RSS is the child process's own (`wait4`), budget "
-        f"{args.budget_mb:.0f} MB.",
+        f"{args.budget_mb:.0f} MB. The quarters are the largest of the child's RSS samples "
+        f"(every {args.sample_every:g} s, /proc) in each quarter of its run time: in a long run, "
+        "memory that creeps with the length shows as rising quarters (a short run's first "
+        "quarters are the start-up).",
         "",
-        "| mode | minutes | frames in | frames out | seconds | fps | peak RSS (MB) | within |",
-        "|---|---|---|---|---|---|---|---|",
+        "| mode | minutes | frames in | frames out | seconds | fps | peak RSS (MB) | "
+        "largest RSS sample in each quarter of the run (MB) | within |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(f"| {r['mode']} | {r['minutes']:.2f} | {r['frames_in']} | {r['frames']} | "
                      f"{r['seconds']:.0f} | {r['frames'] / max(r['seconds'], 1e-9):.1f} | "
-                     f"{r['peak']:.0f} | {'yes' if r['within'] else 'NO'}"
+                     f"{r['peak']:.0f} | {_quarters(r)} | {'yes' if r['within'] else 'NO'}"
                      + ("" if r["code"] == 0 else f" (exit {r['code']})") + " |")
     lines.append("")
     for mode in dict.fromkeys(r["mode"] for r in rows):
@@ -203,6 +250,8 @@ def main() -> int:
     ap.add_argument("--budget-mb", type=float, default=2048.0)
     ap.add_argument("--workdir", default=None, help="where the clip and outputs go (default tmp)")
     ap.add_argument("--results", default=None, help="write a markdown table here")
+    ap.add_argument("--sample-every", type=float, default=2.0,
+                    help="seconds between samples of the child's RSS (default 2)")
     args = ap.parse_args()
     command = "python bench/video_memory.py " + " ".join(
         a for a in sys.argv[1:] if not a.startswith("--workdir") and a != args.workdir)
@@ -224,7 +273,7 @@ def main() -> int:
             rows.append(r)
             print(f"{args.method:>14} {mode:>8} {r['frames']:>7} {r['seconds']:>8.0f} "
                   f"{r['frames'] / max(r['seconds'], 1e-9):>6.1f} {r['peak']:>8.0f}  "
-                  f"{'yes' if r['within'] else 'NO'}"
+                  f"{'yes' if r['within'] else 'NO'}  (quarters {_quarters(r)} MB)"
                   + ("" if r["code"] == 0 else f"  (exit {r['code']}: {r['tail']})"), flush=True)
             if args.results:
                 write_results(args.results, rows, args, command, commit, load0, os.getloadavg(),
