@@ -323,6 +323,10 @@ class StreamingSolver:
     as frame n + lookahead has arrived. No frame waits longer than with S = 1; frame n + j sees
     lookahead - j frames ahead instead of lookahead; and there is one solve per S frames. S = 1
     (the default) is the paper's one emitted frame per solve.
+
+    `keep_meshes=True` keeps every frame's mesh, similarity and error (`meshes`, `thetas`,
+    `all_slots`, `errors`) for `result()`. Without it nothing grows with the stream's length, so
+    a camera pipeline can run it for hours; `converged` and `max_error_px` sum up the frames so far.
     """
 
     def __init__(self, cfg: Config, mode: str = "window", past: int = 8, lookahead: int = 8,
@@ -350,7 +354,8 @@ class StreamingSolver:
         self._next = 0
         self._F = _MIN_F
         self._K = 1
-        self.errors: list[float] = []
+        self.errors: list[float] = []  # these three only with keep_meshes
+        self.max_error_px = 0.0
         self.converged = True
         self.all_slots: list[dict] = []
         self.thetas: list[np.ndarray] = []
@@ -361,7 +366,8 @@ class StreamingSolver:
         i = self._received
         self._frames[i] = fd
         self._slots[i] = self._assigner.assign(fd.face_ids.tolist())
-        self.all_slots.append(self._slots[i])
+        if self._keep:
+            self.all_slots.append(self._slots[i])
         self._received += 1
         out = []
         while self._next + self.lookahead < self._received:
@@ -432,14 +438,16 @@ class StreamingSolver:
             self._out[m] = (X[j], theta[j])
             if self._keep:
                 self._meshes[m] = self._grid + X[j]
-            self.thetas.append(theta[j])
-            self.errors.append(float(sol.error_px))
+                self.thetas.append(theta[j])
+                self.errors.append(float(sol.error_px))
+            self.max_error_px = max(self.max_error_px, float(sol.error_px))
             emitted.append((m, self._grid + X[j]))
         last = n + count - 1
         # forget what no later window needs
         for i in [i for i in self._frames if i < last + 1 - self.past]:
             del self._frames[i]
-        for i in [i for i in self._out if i < last - self.past]:
-            del self._out[i]
+        for held in (self._out, self._slots):  # frame last - past is the next window's held one
+            for i in [i for i in held if i < last - self.past]:
+                del held[i]
         self._next = last + 1
         return emitted

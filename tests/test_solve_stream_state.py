@@ -1,0 +1,52 @@
+"""A StreamingSolver without keep_meshes holds a bounded state: nothing grows with the stream.
+
+A camera pipeline runs the solver for hours; every per-frame container it keeps must stay about
+past + lookahead + 1 frames long. With keep_meshes=True it keeps every frame, for result().
+"""
+
+import pytest
+
+from jaxwarp import make_config
+from jaxwarp.energy import frame_data
+from jaxwarp.solve import StreamingSolver
+
+H, W, FOCAL = 120, 160, 70.0
+CFG = make_config("default", height=H, width=W, rows=7, cols=9)
+N = 24
+
+
+def _frame(t):
+    # a face that walks right and back, a second one every other 6 frames: new track ids
+    faces = [(0, 12.0 + 3 * (t % 8), 14.0, 42.0 + 3 * (t % 8), 50.0)]
+    if (t // 6) % 2:
+        faces.append((1 + t // 6, 100.0, 60.0, 130.0, 92.0))
+    return frame_data(CFG, FOCAL, faces, None, None)
+
+
+def _sizes(st):
+    return {k: len(v) for k, v in vars(st).items() if isinstance(v, (list, dict))}
+
+
+@pytest.mark.parametrize("mode, past, lookahead", [("window", 2, 2), ("sequential", 0, 3)])
+def test_state_stays_bounded(mode, past, lookahead):
+    st = StreamingSolver(CFG, mode=mode, past=past, lookahead=lookahead)
+    bound = past + lookahead + 2
+    emitted = []
+    for t in range(N):
+        emitted += [i for i, _ in st.push(_frame(t))]
+        grown = {k: n for k, n in _sizes(st).items() if n > bound}
+        assert not grown, f"after {t + 1} frames these grew past {bound}: {grown}"
+    emitted += [i for i, _ in st.finish()]
+    assert emitted == list(range(N))
+    assert st.converged and 0.0 <= st.max_error_px < 0.01
+
+
+def test_keep_meshes_keeps_every_frame():
+    st = StreamingSolver(CFG, mode="window", past=2, lookahead=2, keep_meshes=True)
+    frames = [_frame(t) for t in range(N)]
+    for fd in frames:
+        st.push(fd)
+    st.finish()
+    res = st.result(frames)
+    assert res.meshes.shape == (N, 7, 9, 2) and len(res.error_px) == N
+    assert max(res.error_px) == st.max_error_px
