@@ -324,7 +324,7 @@ class StreamingSolver:
     lookahead - j frames ahead instead of lookahead; and there is one solve per S frames. S = 1
     (the default) is the paper's one emitted frame per solve.
 
-    `keep_meshes=True` keeps every frame's mesh, similarity and error (`meshes`, `thetas`,
+    `keep_meshes=True` keeps every frame's mesh, similarity and error (the meshes, `thetas`,
     `all_slots`, `errors`) for `result()`. Without it nothing grows with the stream's length, so
     a camera pipeline can run it for hours; `converged` and `max_error_px` sum up the frames so far.
     """
