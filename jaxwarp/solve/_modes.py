@@ -438,7 +438,7 @@ class StreamingSolver:
             self._out[m] = (X[j], theta[j])
             if self._keep:
                 self._meshes[m] = self._grid + X[j]
-                self.thetas.append(theta[j])
+                self.thetas.append(theta[j].copy())  # not a view that keeps the window
                 self.errors.append(float(sol.error_px))
             self.max_error_px = max(self.max_error_px, float(sol.error_px))
             emitted.append((m, self._grid + X[j]))

@@ -1,0 +1,65 @@
+"""Does a long stream grow the solver's memory? Python heap of a StreamingSolver over many frames.
+
+    python bench/stream_state.py                    # 6000 frames, window P = K = 8, two faces
+    python bench/stream_state.py --frames 20000 --mode sequential --past 0
+
+A camera pipeline pushes frames for hours, so everything the solver keeps per frame must be
+dropped once no later window needs it. This pushes a small repeating clip (a 7 x 9 mesh, so that
+thousands of solves take a minute or two; what the solver keeps per frame does not depend on the
+mesh except for the meshes themselves) and prints the Python heap that `tracemalloc` traces after
+every 1000 frames, counted from frame 100 (after the compiles), and the growth per frame over the
+second half of the run. Before this round's fix it was about 1.75 kB per frame (the slot map,
+similarity and error of every frame pushed; the similarity row was a view that kept its window's
+whole (T, F, 4) array alive).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+import tracemalloc
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "bench"))
+
+from _common import git_commit  # noqa: E402
+from jaxwarp import make_config  # noqa: E402
+from jaxwarp.energy import frame_data  # noqa: E402
+from jaxwarp.solve import StreamingSolver  # noqa: E402
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--frames", type=int, default=6000)
+    ap.add_argument("--mode", default="window", choices=("window", "sequential", "per_frame"))
+    ap.add_argument("--past", type=int, default=8)
+    ap.add_argument("--lookahead", type=int, default=8)
+    args = ap.parse_args()
+    cfg = make_config("default", height=120, width=160, rows=7, cols=9)
+    clip = [frame_data(cfg, 70.0, [(0, 12.0 + 3 * t, 14.0, 42.0 + 3 * t, 50.0),
+                                   (1, 100.0, 60.0, 130.0, 92.0)], None, None) for t in range(8)]
+    st = StreamingSolver(cfg, mode=args.mode, past=args.past, lookahead=args.lookahead)
+    for t in range(100):
+        st.push(clip[t % 8])
+    print(f"commit {git_commit()}: {args.mode} P={st.past} K={st.lookahead}, {args.frames} frames "
+          f"after 100 warm-up frames", flush=True)
+    tracemalloc.start()
+    t0, points = time.time(), []
+    for t in range(1, args.frames + 1):
+        st.push(clip[t % 8])
+        if t % 1000 == 0 or t == args.frames:
+            points.append((t, tracemalloc.get_traced_memory()[0]))
+            print(f"{t:>7} frames: {points[-1][1] / 1e6:6.2f} MB traced  "
+                  f"[{time.time() - t0:.0f} s]", flush=True)
+    half = [p for p in points if p[0] >= args.frames / 2]
+    if len(half) >= 2:
+        (n0, b0), (n1, b1) = half[0], half[-1]
+        print(f"growth over frames {n0}..{n1}: {(b1 - b0) / max(n1 - n0, 1):.1f} bytes per frame")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
