@@ -193,7 +193,7 @@ def _versions() -> str:
 
 
 def _quarters(r: dict) -> str:
-    return " / ".join("–" if q is None else f"{q:.0f}" for q in r.get("quarters", [None] * 4))
+    return " / ".join("–" if q is None else f"{q:.0f}" for q in r["quarters"])
 
 
 def write_results(path: str, rows: list[dict], args, command: str, commit: str, load0, load1,

@@ -373,9 +373,8 @@ class StreamingProcessor:
     def __init__(self, core: _Core, mode: str, args, fir_taps=None):
         self.core = core
         try:
-            extra = {"stride": args.stride} if args.stride != 1 else {}
             self.solver = core.jw.StreamingSolver(core.cfg, mode=mode, past=args.past,
-                                                  lookahead=args.lookahead, **extra)
+                                                  lookahead=args.lookahead, stride=args.stride)
         except (TypeError, ValueError) as exc:
             raise CLIError(str(exc)) from exc
         self.fir = B.FIRMeshFilter(fir_taps) if fir_taps is not None else None

@@ -354,13 +354,13 @@ class StreamingSolver:
         self._next = 0
         self._F = _MIN_F
         self._K = 1
-        self.errors: list[float] = []  # these three only with keep_meshes
         self.max_error_px = 0.0
         self.converged = True
-        self.all_slots: list[dict] = []
-        self.thetas: list[np.ndarray] = []
-        self._keep = keep_meshes
+        self._keep = keep_meshes  # then every frame's mesh, similarity, slots and error
         self._meshes: dict[int, np.ndarray] = {}
+        self.thetas: list[np.ndarray] = []
+        self.all_slots: list[dict] = []
+        self.errors: list[float] = []
 
     def push(self, fd: FrameData) -> list[tuple[int, np.ndarray]]:
         i = self._received
@@ -388,7 +388,7 @@ class StreamingSolver:
         meshes = np.stack([self._meshes[i] for i in range(n)])
         F = max(t.shape[0] for t in self.thetas)
         th = [np.concatenate([t, np.tile([1.0, 0, 0, 0], (F - t.shape[0], 1))]) for t in self.thetas]
-        _report(self.converged, max(self.errors))
+        _report(self.converged, self.max_error_px)
         return SolveResult(meshes=meshes, grid=self._grid,
                            similarity=_collect(frames, self.all_slots, th, n),
                            error_px=np.array(self.errors), converged=self.converged,
