@@ -2,7 +2,7 @@
 the same call given the scene's true faces, masks and lines (issue 3's criterion: at least 90 % of
 the face-error improvement).
 
-    python bench/end_to_end.py            # 40 frames, 640x480, 105 deg, 3 heads
+    python -m bench.end_to_end            # 40 frames, 640x480, 105 deg, 3 heads
 """
 
 from __future__ import annotations

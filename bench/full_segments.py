@@ -5,8 +5,8 @@ the frame before each block held at its emitted mesh. This measures how far its 
 the single block over the whole video on `bench/_problems.py`'s moving heads and wall lines (one
 head leaves for a while and comes back as a new track), at 1080p with the default preset.
 
-    python bench/full_segments.py                                  # 1000 frames, three (S, M)
-    python bench/full_segments.py --frames 600 --sm 64,64 32,96 --results bench/results/full_segments.md
+    python -m bench.full_segments                                  # 1000 frames, three (S, M)
+    python -m bench.full_segments --frames 600 --sm 64,64 32,96 --results bench/results/full_segments.md
 """
 
 from __future__ import annotations
@@ -18,15 +18,13 @@ import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import jaxwarp  # noqa: E402
 from jaxwarp.projection import focal_from_fov  # noqa: E402
 from jaxwarp.solve import full_segments, time_bucket  # noqa: E402
 
-import _problems as P  # noqa: E402
-from _common import git_commit  # noqa: E402
+from bench import _problems as P  # noqa: E402
+from bench._common import git_commit  # noqa: E402
 
 
 def clip(n: int, height: int, width: int, cfg) -> list:
@@ -74,7 +72,7 @@ def main() -> int:
               flush=True)
     if args.results:
         load1 = os.getloadavg()
-        cmd = "python bench/full_segments.py " + " ".join(sys.argv[1:])
+        cmd = "python -m bench.full_segments " + " ".join(sys.argv[1:])
         lines = [
             "# Full mode in segments against one joint block",
             "",

@@ -1,9 +1,9 @@
 """Where the time goes: compile time and steady-state ms per frame of every stage, scaling in N,
 and recompiles.
 
-    python bench/jit.py                    # all of it (~20 min on 2 cores at load 5)
-    python bench/jit.py --quick            # 640x480 only, short clips, small N (< 3 min)
-    python bench/jit.py --device gpu       # the same on a GPU through JAX (falls back to the CPU)
+    python -m bench.jit                    # all of it (~20 min on 2 cores at load 5)
+    python -m bench.jit --quick            # 640x480 only, short clips, small N (< 3 min)
+    python -m bench.jit --device gpu       # the same on a GPU through JAX (falls back to the CPU)
 
 1. Stages, at 640x480, 1024x768 and 1920x1080, on a rendered synthetic clip
    (`jaxwarp.synthetic.make_scene`, 3 heads) with the settings the CLI uses by default (`jaxwarp
@@ -42,9 +42,7 @@ import tempfile
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "bench"))
-from _common import git_commit  # noqa: E402
+from bench._common import git_commit  # noqa: E402
 
 RESULTS = os.path.join(ROOT, "bench", "results")
 
@@ -266,9 +264,8 @@ def bench_size(width, height, n, repeats, log):
 
 CHILD = r"""
 import json, os, resource, sys, time
-sys.path.insert(0, {bench!r}); sys.path.insert(0, {root!r})
 import jax, numpy as np
-from _problems import problem
+from bench._problems import problem
 from jaxwarp.solve import StreamingSolver
 from jaxwarp.solve._core import identity_start, lower_solve_block, solve_block
 from jaxwarp.solve._modes import SlotAssigner, time_bucket
@@ -314,9 +311,9 @@ def scaling(ns_full, ns_window, log):
     rows = []
     for mode, ns in (("full", ns_full), ("window", ns_window)):
         for n in ns:
-            code = CHILD.format(bench=os.path.join(ROOT, "bench"), root=ROOT, mode=mode, n=n)
+            code = CHILD.format(mode=mode, n=n)
             t = time.perf_counter()
-            r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+            r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
                                env=dict(os.environ))
             res = [l for l in r.stdout.splitlines() if l.startswith("RESULT")]
             if r.returncode or not res:
@@ -385,10 +382,9 @@ class CompileCounter:
 
 
 def recompiles(log, quick):
-    import numpy as np
 
     import jaxwarp
-    from _problems import face_boxes, wall_lines
+    from bench._problems import face_boxes, wall_lines
     from jaxwarp.projection import focal_from_fov
     from jaxwarp.solve import solve_meshes
     from jaxwarp.solve._core import compile_count
@@ -553,9 +549,9 @@ def main(argv=None) -> int:
     res["load_end"] = os.getloadavg()[0]
     res["seconds"] = time.time() - t0
     log(f"done in {res['seconds']:.0f} s, load {os.getloadavg()}")
-    cmd = "python bench/jit.py" + " ".join([""] + (argv if argv is not None else sys.argv[1:]))
+    cmd = "python -m bench.jit" + " ".join([""] + (argv if argv is not None else sys.argv[1:]))
     if old:
-        cmd = old.get("cmd", "python bench/jit.py") + "`, then `" + cmd
+        cmd = old.get("cmd", "python -m bench.jit") + "`, then `" + cmd
     res["cmd"] = cmd
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, stem + ".json"), "w") as fh:

@@ -1,7 +1,7 @@
 """How much quality does a short lookahead cost? Every mode against ground truth, at 640x480.
 
-    python bench/latency.py            # the full comparison, N = 40 (24 min on 2 cores at load 5)
-    python bench/latency.py --quick    # small N, a few configurations (< 3 min)
+    python -m bench.latency            # the full comparison, N = 40 (24 min on 2 cores at load 5)
+    python -m bench.latency --quick    # small N, a few configurations (< 3 min)
 
 Scenes (`jaxwarp.synthetic.make_scene`, exact ground truth, the default preset's 65 x 49 mesh):
 
@@ -34,15 +34,12 @@ import json
 import os
 import platform
 import statistics
-import sys
 import time
 
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "bench"))
-from _common import git_commit  # noqa: E402
+from bench._common import git_commit  # noqa: E402
 
 import jax  # noqa: E402
 
@@ -510,7 +507,7 @@ def main(argv=None) -> int:
     load1 = os.getloadavg()
     log(f"done in {time.time() - t0:.0f} s; load average {load1[0]:.2f} / {load1[1]:.2f} / "
         f"{load1[2]:.2f} at the end")
-    cmd = "python bench/latency.py" + (" --quick" if args.quick else "") + (
+    cmd = "python -m bench.latency" + (" --quick" if args.quick else "") + (
         f" --frames {args.frames}" if args.frames else "") + (
         f" --scenes {args.scenes}" if args.scenes != "enter" else "")
     meta = dict(cmd=cmd, n=n, quick=args.quick, commit=commit, cores=os.cpu_count(), load0=load0[0], load1=load1[0],

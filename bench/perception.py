@@ -1,6 +1,6 @@
 """Benchmark the perception stage: ms per frame per stage, face recall and false alarms.
 
-Renders synthetic wide-angle clips with real face textures (``jaxwarp.perception._synth``: the
+Renders synthetic wide-angle clips with real face textures (``jaxwarp.testing``: the
 astronaut portrait and LFW faces from scikit-image, placed on a stereographic canvas and mapped
 to a 100-degree perspective frame) at 640x480, 1024x768 and 1920x1080, runs
 ``jaxwarp.perception.Perception`` on them, and prints
@@ -14,8 +14,8 @@ to a 100-degree perspective frame) at 640x480, 1024x768 and 1920x1080, runs
 
 Usage::
 
-    python bench/perception.py                      # all three sizes, 60 frames per clip
-    python bench/perception.py --sizes 1024x768 --frames 30
+    python -m bench.perception                      # all three sizes, 60 frames per clip
+    python -m bench.perception --sizes 1024x768 --frames 30
 """
 
 from __future__ import annotations
@@ -23,15 +23,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from jaxwarp.perception import FaceTracker, LineTracker, Perception, box_iou  # noqa: E402
-from jaxwarp.perception._synth import (  # noqa: E402
+from jaxwarp.testing import (  # noqa: E402
     FaceMotion,
     Occluder,
     astronaut_face,

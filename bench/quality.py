@@ -7,8 +7,8 @@ face error (1 = no correction, 0 = perfect), line bend p95 (px, lines farther th
 from every head), wobble p99 (px), border (px). Also: no faces -> identity, and the flicker test
 (boxes dropped for two frames now and then): face error in the dropped frames, full vs per_frame.
 
-    python bench/quality.py            # 3 scenes x 60 frames
-    python bench/quality.py --quick    # 1 scene x 30 frames
+    python -m bench.quality            # 3 scenes x 60 frames
+    python -m bench.quality --quick    # 1 scene x 30 frames
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Time `inverse_maps` and `render_frame` (medians over repeats) at three frame sizes.
 
-    python bench/render.py [--repeats 15] [--threads 1] [--rows 49 --cols 65]
+    python -m bench.render [--repeats 15] [--threads 1] [--rows 49 --cols 65]
 
 The mesh is the stereographic mesh (110 degree diagonal FOV) blended 70 % toward the grid plus a
 Gaussian bump; `err max` / `err p99` are |F(map(o)) - o| over all output pixel centres, px.

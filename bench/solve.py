@@ -10,11 +10,11 @@ lines (bench/_problems.py), at the `paper` mesh (33x25) and the `default` mesh:
 - SciPy's LSMR (the paper's solver) on the same assembled energy, with scaled columns, at the
   loosest atol = btol that brings it within 0.01 px of the reference: time and vertex error.
   Twice: in our variables (similarities about the face centres) and in the paper's (about the
-  image origin; `jaxwarp.energy._assemble.paper_parameters`, the same function after an affine
+  image origin; `jaxwarp.testing.paper_parameters`, the same function after an affine
   change of variables, checked in tests/test_energy_paper_parameters.py).
 
-    python bench/solve.py                 # N = 30, 100, 300, 1000
-    python bench/solve.py --quick         # N = 30, 100
+    python -m bench.solve                 # N = 30, 100, 300, 1000
+    python -m bench.solve --quick         # N = 30, 100
 """
 
 from __future__ import annotations
@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import sys
 import time
 
 import jax
@@ -32,11 +31,10 @@ jax.config.update("jax_enable_x64", True)  # only for the float64 reference; the
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _problems import problem  # noqa: E402
+from bench._problems import problem  # noqa: E402
 
 from jaxwarp.energy import rows_bucket, stack_block  # noqa: E402
-from jaxwarp.energy._assemble import assemble, paper_parameters, unflatten  # noqa: E402
+from jaxwarp.testing import assemble, paper_parameters, unflatten  # noqa: E402
 from jaxwarp.solve import SlotAssigner, identity_start, solve_block, time_bucket  # noqa: E402
 from jaxwarp.energy import bucket  # noqa: E402
 

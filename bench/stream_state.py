@@ -1,7 +1,7 @@
 """Does a long stream grow the solver's memory? Python heap of a StreamingSolver over many frames.
 
-    python bench/stream_state.py                    # 6000 frames, window P = K = 8, two faces
-    python bench/stream_state.py --frames 20000 --mode sequential --past 0
+    python -m bench.stream_state                    # 6000 frames, window P = K = 8, two faces
+    python -m bench.stream_state --frames 20000 --mode sequential --past 0
 
 A camera pipeline pushes frames for hours, so everything the solver keeps per frame must be
 dropped once no later window needs it. This pushes a small repeating clip (a 7 x 9 mesh, so that
@@ -22,10 +22,8 @@ import time
 import tracemalloc
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "bench"))
 
-from _common import git_commit  # noqa: E402
+from bench._common import git_commit  # noqa: E402
 from jaxwarp import make_config  # noqa: E402
 from jaxwarp.energy import frame_data  # noqa: E402
 from jaxwarp.solve import StreamingSolver  # noqa: E402

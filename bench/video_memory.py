@@ -5,11 +5,11 @@ runs `jaxwarp correct` on it in a subprocess per mode and reports each run's pea
 own, from wait4), its RSS over the run (the largest sample in each quarter of the run time), wall
 time and whether it is within the budget (default 2 GB).
 
-    python bench/video_memory.py                         # 10 min 1080p, full + window, real core
-    python bench/video_memory.py --minutes 0.5 1 2 --results bench/results/video_memory.md
-    python bench/video_memory.py --core stand-in         # the I/O plumbing only (fast core)
-    python bench/video_memory.py --minutes 1 --method stereographic
-    python bench/video_memory.py --clip existing.mp4 --modes window
+    python -m bench.video_memory                         # 10 min 1080p, full + window, real core
+    python -m bench.video_memory --minutes 0.5 1 2 --results bench/results/video_memory.md
+    python -m bench.video_memory --core stand-in         # the I/O plumbing only (fast core)
+    python -m bench.video_memory --minutes 1 --method stereographic
+    python -m bench.video_memory --clip existing.mp4 --modes window
 
 `--core stand-in` swaps in the test suite's stand-in core (tests/cli_fakes.py: grid meshes, a
 roll as the renderer) so the decode / process / encode path is measured on its own; with the real
@@ -28,10 +28,9 @@ import time
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "bench"))
 
 from jaxwarp import video as V  # noqa: E402
+from jaxwarp.testing import tone_clip
 
 RUN_STAND_IN = ("import sys, cli_fakes; cli_fakes.install(); from jaxwarp.cli import main; "
                 "sys.exit(main(sys.argv[1:]))")
@@ -90,7 +89,7 @@ def make_clip(path: str, minutes: float, width: int, height: int, fps: int,
             yield f
 
     t = time.time()
-    V.tone_clip(path, frames(), width=width, height=height, fps=fps, audio_rate=48000,
+    tone_clip(path, frames(), width=width, height=height, fps=fps, audio_rate=48000,
                 preset="ultrafast", crf=23)
     print(f"made {path}: {n} frames {width}x{height} @ {fps} fps, {faces} faces, in "
           f"{time.time() - t:.0f} s", flush=True)
@@ -253,10 +252,10 @@ def main() -> int:
     ap.add_argument("--sample-every", type=float, default=2.0,
                     help="seconds between samples of the child's RSS (default 2)")
     args = ap.parse_args()
-    command = "python bench/video_memory.py " + " ".join(
+    command = "python -m bench.video_memory " + " ".join(
         a for a in sys.argv[1:] if not a.startswith("--workdir") and a != args.workdir)
 
-    from _common import git_commit
+    from bench._common import git_commit
 
     t0, load0, commit = time.time(), os.getloadavg(), git_commit()  # the code this run uses
     work = args.workdir or tempfile.mkdtemp(prefix="jaxwarp-mem-")

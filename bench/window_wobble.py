@@ -1,7 +1,7 @@
 """When does a streaming mode wobble? The per-frame wobble of full, sequential and window modes.
 
-    python bench/window_wobble.py                      # scene enter, N = 40, window P = K = 8
-    python bench/window_wobble.py --past 4 --lookahead 4 --scene drops
+    python -m bench.window_wobble                      # scene enter, N = 40, window P = K = 8
+    python -m bench.window_wobble --past 4 --lookahead 4 --scene drops
 
 Window mode (`StreamingSolver(mode="window")`) re-solves its P past frames and holds only the
 frame before them, n - P - 1, at the mesh already shown. So frame n's mesh is a function of frame
@@ -22,12 +22,10 @@ import sys
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "bench"))
 
 import jaxwarp  # noqa: E402
-import latency as L  # noqa: E402
-from _common import git_commit  # noqa: E402
+from bench import latency as L  # noqa: E402
+from bench._common import git_commit  # noqa: E402
 from jaxwarp import metrics  # noqa: E402
 from jaxwarp.solve import StreamingSolver  # noqa: E402
 

@@ -830,7 +830,9 @@ def cmd_demo(args) -> int:
     p_in = os.path.join(args.out_dir, "input.mp4")
     p_out = os.path.join(args.out_dir, "output.mp4")
     p_sbs = os.path.join(args.out_dir, "side_by_side.mp4")
-    V.tone_clip(p_in, iter(frames), width=w, height=h, fps=fps, crf=16)
+    from .testing import tone_clip
+
+    tone_clip(p_in, iter(frames), width=w, height=h, fps=fps, crf=16)
     faces = getattr(scene, "faces", None)
     masks = getattr(scene, "masks", None)
     lines = getattr(scene, "lines", None)

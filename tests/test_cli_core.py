@@ -7,6 +7,7 @@ import pytest
 import cli_fakes
 from jaxwarp import video as V
 from jaxwarp.cli import main
+from jaxwarp.testing import tone_clip
 
 FAST = ["-q", "--x264-preset", "ultrafast", "--crf", "0", "--fov", "100"]
 
@@ -25,7 +26,7 @@ def clip(tmp_path):
         f = np.full((48, 64, 3), 30, np.uint8)
         f[:, 20:22] = 250
         frames.append(f)
-    return V.tone_clip(str(tmp_path / "in.mp4"), frames, fps=12)
+    return tone_clip(str(tmp_path / "in.mp4"), frames, fps=12)
 
 
 def _column(path):

@@ -8,13 +8,14 @@ import pytest
 
 from jaxwarp import video as V
 from jaxwarp.cli import main
+from jaxwarp.testing import tone_clip
 
 FAST = ["-q", "--x264-preset", "ultrafast"]
 
 
 @pytest.fixture
 def clip(tmp_path):
-    return V.tone_clip(str(tmp_path / "in.mp4"), 10, width=64, height=48, fps=24)
+    return tone_clip(str(tmp_path / "in.mp4"), 10, width=64, height=48, fps=24)
 
 
 def _audio(path):
@@ -49,7 +50,7 @@ def test_stereographic_changes_the_picture_and_strength_zero_does_not(clip, tmp_
 
 @pytest.mark.parametrize("rotation", [90, -90])
 def test_rotation_is_kept(tmp_path, rotation):
-    src = V.tone_clip(str(tmp_path / "rot.mp4"), 4, width=64, height=48, rotation=rotation)
+    src = tone_clip(str(tmp_path / "rot.mp4"), 4, width=64, height=48, rotation=rotation)
     out = str(tmp_path / "out.mov")
     assert main(["correct", src, out, "--fov", "100", "--method", "pannini"] + FAST) == 0
     oi = V.probe(out)

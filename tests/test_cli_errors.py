@@ -8,11 +8,12 @@ import pytest
 
 from jaxwarp import video as V
 from jaxwarp.cli import main
+from jaxwarp.testing import tone_clip
 
 
 @pytest.fixture
 def clip(tmp_path):
-    return V.tone_clip(str(tmp_path / "in.mp4"), 4)
+    return tone_clip(str(tmp_path / "in.mp4"), 4)
 
 
 def _run(capsys, argv):

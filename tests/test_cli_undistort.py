@@ -8,6 +8,7 @@ import pytest
 
 from jaxwarp import video as V
 from jaxwarp.cli import CLIError, Undistorter, main
+from jaxwarp.testing import tone_clip
 
 W, H = 96, 64
 K = np.array([[80.0, 0, W / 2 - 0.5], [0, 80.0, H / 2 - 0.5], [0, 0, 1]])
@@ -60,7 +61,7 @@ def test_calibration_files(tmp_path):
 
 
 def test_cli_undistort_supplies_the_focal(tmp_path, capsys):
-    clip = V.tone_clip(str(tmp_path / "in.mp4"), 3, width=W, height=H)
+    clip = tone_clip(str(tmp_path / "in.mp4"), 3, width=W, height=H)
     cal = tmp_path / "cam.json"
     cal.write_text(json.dumps({"K": K.tolist(), "D": [-0.2, 0.05, 0, 0], "model": "fisheye"}))
     out = str(tmp_path / "o.mp4")

@@ -13,7 +13,7 @@ import scipy.sparse.linalg as spla
 
 from jaxwarp import make_config
 from jaxwarp.energy import frame_data, rows_bucket, similarity_target, stack_block
-from jaxwarp.energy._assemble import assemble, paper_parameters, unflatten
+from jaxwarp.testing import assemble, paper_parameters, unflatten
 from jaxwarp.solve import SlotAssigner
 from jaxwarp.solve._modes import _paper_similarity
 

@@ -7,6 +7,7 @@ import numpy as np
 
 from jaxwarp import video
 from jaxwarp.synthetic import make_scene
+from jaxwarp.testing import tone_clip
 
 EXAMPLE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples",
                        "stream.py")
@@ -21,7 +22,7 @@ def _example():
 
 def test_stream_example_keeps_every_frame_and_the_audio(tmp_path):
     scene = make_scene(320, 240, 7, heads=2, fov=105.0, seed=0)
-    src = video.tone_clip(str(tmp_path / "in.mp4"), list(scene.frames), width=320, height=240)
+    src = tone_clip(str(tmp_path / "in.mp4"), list(scene.frames), width=320, height=240)
     dst = str(tmp_path / "out.mp4")
     n = _example().correct_stream(src, dst, fov=105.0, lookahead=2)
     si, oi = video.probe(src), video.probe(dst, exact_count=True)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from jaxwarp.perception import FaceDetector, box_iou
-from jaxwarp.perception._synth import FaceMotion, astronaut_face, lfw_face, render_clip, vary_face
+from jaxwarp.testing import FaceMotion, astronaut_face, lfw_face, render_clip, vary_face
 
 # The astronaut's face in skimage.data.astronaut(), 512x512.
 ASTRONAUT_BOX = np.array([184.0, 60.0, 271.0, 174.0])

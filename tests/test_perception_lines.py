@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from jaxwarp.perception import LineTracker, split_outside
-from jaxwarp.perception._synth import line_background
+from jaxwarp.testing import line_background
 
 H, W = 360, 480
 

@@ -51,7 +51,7 @@ def test_missing_model_names_the_file_and_the_rebuild_script(tmp_path):
         session("centerface.onnx", tmp_path)
     msg = str(err.value)
     assert "centerface.onnx" in msg and "missing" in msg
-    assert "python jaxwarp/models/build_centerface.py" in msg
+    assert "python tools/build_centerface.py" in msg
 
 
 def test_corrupt_model_names_the_file_and_the_rebuild_script(tmp_path):
@@ -60,7 +60,7 @@ def test_corrupt_model_names_the_file_and_the_rebuild_script(tmp_path):
         session("selfie_segmentation.onnx", tmp_path)
     msg = str(err.value)
     assert "selfie_segmentation.onnx" in msg and "corrupt" in msg
-    assert "python jaxwarp/models/build_selfie_segmentation.py" in msg
+    assert "python tools/build_selfie_segmentation.py" in msg
 
 
 def test_wrong_graph_is_reported_as_corrupt(tmp_path):

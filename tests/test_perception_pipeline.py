@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from jaxwarp.perception import Observation, Perception, enlarge_box, face_region, perceive
-from jaxwarp.perception._synth import FaceMotion, astronaut_face, render_clip, vary_face
+from jaxwarp.testing import FaceMotion, astronaut_face, render_clip, vary_face
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from jaxwarp.perception import SubjectSegmenter, face_region
-from jaxwarp.perception._synth import FaceMotion, astronaut_face, render_clip, vary_face
+from jaxwarp.testing import FaceMotion, astronaut_face, render_clip, vary_face
 
 
 def test_mask_is_a_frame_sized_bool_array():

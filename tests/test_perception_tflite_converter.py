@@ -1,4 +1,4 @@
-"""The TFLite-to-ONNX converter in jaxwarp/models/build_selfie_segmentation.py, op by op.
+"""The TFLite-to-ONNX converter in tools/build_selfie_segmentation.py, op by op.
 
 A small TFLite graph using every op of the selfie-segmentation models is written with the
 ``tflite`` package's flatbuffer builders, converted, run with onnxruntime and compared with a
@@ -18,7 +18,7 @@ onnx = pytest.importorskip("onnx")
 flatbuffers = pytest.importorskip("flatbuffers")
 ort = pytest.importorskip("onnxruntime")
 
-SCRIPT = Path(__file__).resolve().parents[1] / "jaxwarp" / "models" / "build_selfie_segmentation.py"
+SCRIPT = Path(__file__).resolve().parents[1] / "tools" / "build_selfie_segmentation.py"
 
 
 def load_converter():

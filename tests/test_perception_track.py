@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from jaxwarp.perception import FaceTracker, box_iou
-from jaxwarp.perception._synth import FaceMotion, Occluder, astronaut_face, lfw_face, render_clip, vary_face
+from jaxwarp.testing import FaceMotion, Occluder, astronaut_face, lfw_face, render_clip, vary_face
 
 N = 30
 

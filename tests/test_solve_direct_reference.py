@@ -10,7 +10,7 @@ import scipy.sparse.linalg as spla
 
 from jaxwarp import make_config
 from jaxwarp.energy import frame_data, residuals, rows_bucket, stack_block
-from jaxwarp.energy._assemble import assemble, unflatten
+from jaxwarp.testing import assemble, unflatten
 from jaxwarp.solve import SlotAssigner, identity_start, solve_block
 
 # 160 x 120 px at about 110 degrees diagonal FOV; 2 frames, 2 faces moving a little, a mask,

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from jaxwarp import video as V
+from jaxwarp.testing import tone_clip
 
 
 def _files(d):
@@ -52,7 +53,7 @@ def test_dropped_writer_leaves_nothing(tmp_path):
 
 
 def test_writer_refuses_its_own_input(tmp_path):
-    src = V.tone_clip(str(tmp_path / "in.mp4"), 3)
+    src = tone_clip(str(tmp_path / "in.mp4"), 3)
     with pytest.raises(V.VideoError, match="is the input"):
         V.VideoWriter(src, 64, 48, source=V.probe(src))
     assert V.probe(src).frame_count == 3

@@ -4,6 +4,7 @@ import av
 import numpy as np
 
 from jaxwarp import video as V
+from jaxwarp.testing import tone_clip
 
 
 def _audio_packets(path):
@@ -22,7 +23,7 @@ def _transcode(src, out, **kw):
 
 
 def test_audio_packets_are_copied_byte_for_byte(tmp_path):
-    src = V.tone_clip(str(tmp_path / "in.mp4"), 15, fps=15, audio_rate=22050)
+    src = tone_clip(str(tmp_path / "in.mp4"), 15, fps=15, audio_rate=22050)
     out = _transcode(src, str(tmp_path / "out.mp4"))
     a, b = _audio_packets(src), _audio_packets(out)
     assert len(a) > 5 and a == b
@@ -32,7 +33,7 @@ def test_audio_packets_are_copied_byte_for_byte(tmp_path):
 
 
 def test_audio_is_interleaved_not_appended(tmp_path):
-    src = V.tone_clip(str(tmp_path / "in.mp4"), 30, fps=10)
+    src = tone_clip(str(tmp_path / "in.mp4"), 30, fps=10)
     out = _transcode(src, str(tmp_path / "out.mp4"))
     with av.open(out) as c:
         order = [p.stream.type for p in c.demux() if p.size]
@@ -41,13 +42,13 @@ def test_audio_is_interleaved_not_appended(tmp_path):
 
 
 def test_audio_can_be_dropped(tmp_path):
-    src = V.tone_clip(str(tmp_path / "in.mp4"), 5)
+    src = tone_clip(str(tmp_path / "in.mp4"), 5)
     out = _transcode(src, str(tmp_path / "out.mp4"), copy_audio=False)
     assert not V.probe(out).has_audio
 
 
 def test_audio_longer_than_video_is_kept_whole(tmp_path):
-    src = V.tone_clip(str(tmp_path / "in.mp4"), 10, fps=10)
+    src = tone_clip(str(tmp_path / "in.mp4"), 10, fps=10)
     short = str(tmp_path / "short.mp4")
     info = V.probe(src)
     with V.VideoReader(src) as r, V.VideoWriter(short, 64, 48, fps=10, audio_from=src,

@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 
 from jaxwarp import video as V
+from jaxwarp.testing import tone_clip
 
 
 @pytest.fixture
 def clip(tmp_path):
-    return V.tone_clip(str(tmp_path / "in.mp4"), 12, width=64, height=48, fps=Fraction(30000, 1001))
+    return tone_clip(str(tmp_path / "in.mp4"), 12, width=64, height=48, fps=Fraction(30000, 1001))
 
 
 def test_probe_reports_stream_metadata(clip):
@@ -55,7 +56,7 @@ def test_round_trip_keeps_count_fps_timestamps_and_pixels(clip, tmp_path):
 
 
 def test_hevc_input_is_decoded_and_reencoded_as_hevc(tmp_path):
-    src = V.tone_clip(str(tmp_path / "h.mp4"), 6, codec="libx265", preset="ultrafast")
+    src = tone_clip(str(tmp_path / "h.mp4"), 6, codec="libx265", preset="ultrafast")
     info = V.probe(src)
     assert info.codec == "hevc"
     out = str(tmp_path / "o.mov")

@@ -12,6 +12,7 @@ import sys
 import pytest
 
 from jaxwarp import video as V
+from jaxwarp.testing import tone_clip
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RUN = (
@@ -34,7 +35,7 @@ def _peak_mb(args):
 @pytest.fixture(scope="module")
 def clips(tmp_path_factory):
     d = tmp_path_factory.mktemp("mem")
-    return {n: V.tone_clip(str(d / f"c{n}.mp4"), n, width=256, height=192, fps=30,
+    return {n: tone_clip(str(d / f"c{n}.mp4"), n, width=256, height=192, fps=30,
                            preset="ultrafast") for n in (40, 400)}
 
 

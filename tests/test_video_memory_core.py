@@ -10,6 +10,7 @@ import sys
 import pytest
 
 from jaxwarp import video as V
+from jaxwarp.testing import tone_clip
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RUN = ("import sys, resource; from jaxwarp.cli import main; code = main(sys.argv[1:]); "
@@ -29,7 +30,7 @@ def _peak_mb(args):
 def test_full_mode_peak_rss_is_flat_with_the_real_core(tmp_path):
     peaks = {}
     for n in (200, 600):  # both longer than one block (128 frames): segmented
-        clip = V.tone_clip(str(tmp_path / f"c{n}.mp4"), n, width=128, height=96, fps=30,
+        clip = tone_clip(str(tmp_path / f"c{n}.mp4"), n, width=128, height=96, fps=30,
                            preset="ultrafast")
         out = str(tmp_path / f"o{n}.mp4")
         peaks[n] = _peak_mb(["correct", clip, out, "--fov", "100", "--mode", "full", "-q",

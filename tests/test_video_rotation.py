@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from jaxwarp import video as V
+from jaxwarp.testing import tone_clip
 
 
 def _marker_frame():
@@ -14,7 +15,7 @@ def _marker_frame():
 
 @pytest.mark.parametrize("rotation", [90, -90, 180])
 def test_rotation_is_read_and_kept(tmp_path, rotation):
-    src = V.tone_clip(str(tmp_path / "in.mp4"), [_marker_frame()] * 3, rotation=rotation)
+    src = tone_clip(str(tmp_path / "in.mp4"), [_marker_frame()] * 3, rotation=rotation)
     info = V.probe(src)
     assert info.rotation == rotation
     assert info.display_size == ((48, 64) if rotation % 180 else (64, 48))

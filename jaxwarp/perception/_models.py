@@ -12,9 +12,9 @@ MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 
 # file name -> (the input name the graph must have, the command that rebuilds the file)
 MODELS: dict[str, tuple[str, str]] = {
-    "centerface.onnx": ("input.1", "python jaxwarp/models/build_centerface.py"),
-    "selfie_segmentation.onnx": ("input_1", "python jaxwarp/models/build_selfie_segmentation.py"),
-    "selfie_segmentation_landscape.onnx": ("input_1", "python jaxwarp/models/build_selfie_segmentation.py"),
+    "centerface.onnx": ("input.1", "python tools/build_centerface.py"),
+    "selfie_segmentation.onnx": ("input_1", "python tools/build_selfie_segmentation.py"),
+    "selfie_segmentation_landscape.onnx": ("input_1", "python tools/build_selfie_segmentation.py"),
 }
 
 _lock = threading.Lock()
@@ -26,7 +26,7 @@ class ModelFileError(RuntimeError):
 
 
 def _rebuild_hint(name: str) -> str:
-    cmd = MODELS[name][1] if name in MODELS else "the matching jaxwarp/models/build_*.py script"
+    cmd = MODELS[name][1] if name in MODELS else "the matching tools/build_*.py script"
     return (
         f"rebuild it from the jaxwarp source tree with `pip install onnx tflite onnxruntime && {cmd}` "
         "(see jaxwarp/models/README.md), or reinstall jaxwarp"

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from .._config import Config
-from ._data import Block
+from ..energy import Block
 
 __all__ = ["assemble", "paper_parameters", "unflatten"]
 
