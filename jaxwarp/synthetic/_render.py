@@ -1,98 +1,26 @@
-"""Synthetic wide-angle clips with exact geometry, by ray casting (numpy + OpenCV only).
+"""Rendering of the synthetic scenes, by ray casting (numpy + OpenCV only).
 
 A pinhole camera at the origin looks down +Z (x right, y down); pixel centre (j + 0.5, i + 0.5) is
-the ray d = ((x - W/2) / f, (y - H/2) / f, 1). The scene is a fronto-parallel back wall behind
-everything, carrying a brick pattern and a few long straight lines on a textured background (its
-depth only scales the pattern, so the pattern is defined in the image units of frame 0), and
-spheres ("heads") of radius HEAD_RADIUS metres textured with a face photo (`data/face.png`), each
-facing the camera and moving toward a frame corner. With `zoom` the focal length changes per frame.
-
-Everything a test or a metric needs comes back exactly: the face boxes and silhouettes, the wall's
-visible straight segments (as a line detector would report them), 3-D landmarks on each head's
-camera-facing cap projected to the image and their stereographic image, and dense samples along
-the wall lines.
+the ray d = ((x - W/2) / f, (y - H/2) / f, 1). A fronto-parallel back wall lies behind everything,
+carrying an optional brick pattern and long straight lines at any angle on a textured background
+(its depth only scales the pattern, so the pattern is defined in the image units of the reference
+focal f0); spheres ("heads") of radius HEAD_RADIUS metres, each textured with a face photo, face
+the camera.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
-from importlib import resources
 
 import cv2
 import numpy as np
 
-from .energy._lines import clip_segment
-from .projection import focal_from_fov, stereographic_points
-
-__all__ = ["Scene", "make_scene", "face_texture", "sphere_silhouette", "cap_landmarks"]
+__all__ = ["HEAD_RADIUS", "HAIR", "sphere_silhouette", "cap_landmarks"]
 
 HEAD_RADIUS = 0.11  # metres
 HAIR = np.array([92.0, 64.0, 40.0], dtype=np.float32)
 LIGHT = np.array([-0.35, -0.55, -1.0]) / np.linalg.norm([-0.35, -0.55, -1.0])  # toward the light
-
-
-@dataclass
-class Scene:
-    """A rendered clip and its ground truth. N frames, K heads, P landmarks per head.
-
-    frames (N, H, W, 3) uint8 RGB; focal: px, a float or (N,) with zoom; faces: N lists of
-    (track_id, x0, y0, x1, y1) boxes around each head's silhouette, clipped to the frame, omitted
-    when the head's centre is out of view or its box was dropped; masks (N, H, W) bool silhouettes;
-    lines: N arrays (L, 4) of visible wall segments (x0, y0, x1, y1); landmarks (N, K, P, 2) the
-    perspective image of 3-D points on each head's camera-facing cap; stereo_landmarks their
-    `stereographic_points`; head_radius (N, K) px, the area-equivalent radius sqrt(a b) of the
-    silhouette ellipse; head_centres (N, K, 2) the projected sphere centres; visible (N, K);
-    line_points: N lists of (S, 2) samples about 1 px apart along each long wall line inside the
-    frame (occluded parts included); head_positions (N, K, 3) sphere centres in metres.
-    """
-
-    frames: np.ndarray
-    focal: float | np.ndarray
-    faces: list[list[tuple[int, float, float, float, float]]]
-    masks: np.ndarray
-    lines: list[np.ndarray]
-    landmarks: np.ndarray
-    stereo_landmarks: np.ndarray
-    head_radius: np.ndarray
-    head_centres: np.ndarray
-    visible: np.ndarray
-    line_points: list[list[np.ndarray]]
-    head_positions: np.ndarray
-    fps: float = 24.0
-
-    @property
-    def n_frames(self) -> int:
-        return int(self.frames.shape[0])
-
-    @property
-    def height(self) -> int:
-        return int(self.frames.shape[1])
-
-    @property
-    def width(self) -> int:
-        return int(self.frames.shape[2])
-
-    def focal_at(self, n: int) -> float:
-        """The focal length of frame n, px."""
-        return float(np.broadcast_to(self.focal, (self.n_frames,))[n])
-
-
-@functools.lru_cache(maxsize=1)
-def face_texture() -> np.ndarray:
-    """The packaged face photo, RGB float32 (h, w, 3)."""
-    data = resources.files("jaxwarp").joinpath("data/face.png").read_bytes()
-    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise RuntimeError("jaxwarp/data/face.png could not be decoded")
-    rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB).astype(np.float32)
-    # Fade the photo's background corners into hair outside an ellipse around the face.
-    h, w = rgb.shape[:2]
-    yy, xx = np.mgrid[0:h, 0:w]
-    r = np.hypot((xx + 0.5 - w / 2) / (0.42 * w), (yy + 0.5 - 0.46 * h) / (0.5 * h))
-    keep = np.clip((1.08 - r) / 0.12, 0.0, 1.0)[..., None].astype(np.float32)
-    return rgb * keep + HAIR * (1 - keep)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -187,18 +115,26 @@ class _Wall:
     tints: np.ndarray  # (64, 64) brick brightness factors
     noise: np.ndarray  # (Hn, Wn, 3) float32 multiplicative texture over q in [-pad, W + pad]
     pad: float
+    bricks: bool = True  # False: a plain wall, only the long lines
+    colour: tuple[float, float, float] = (205.0, 178.0, 142.0)
 
 
-def _make_wall(height: int, width: int, rng: np.random.Generator, pad: float) -> _Wall:
+def _make_wall(height: int, width: int, rng: np.random.Generator, pad: float, *,
+               lines: np.ndarray | None = None, bricks: bool = True,
+               brick_rows: float = 10.0, colour=(205.0, 178.0, 142.0)) -> _Wall:
+    """The wall: `lines` (M, 4) long lines in reference-image coordinates (default: three fixed
+    ones), `bricks` a brick pattern of `brick_rows` rows per frame height."""
     s = min(width, height) / 480.0
-    brick_h = height / 10.0
-    lines = np.array(
-        [
-            [0.04 * width, 0.93 * height, 0.96 * width, 0.12 * height],  # long diagonal
-            [0.10 * width, 0.05 * height, 0.55 * width, 0.97 * height],  # steep diagonal
-            [0.88 * width, -0.02 * height, 0.88 * width, 1.02 * height],  # vertical (door frame)
-        ]
-    )
+    brick_h = height / float(brick_rows)
+    if lines is None:
+        lines = np.array(
+            [
+                [0.04 * width, 0.93 * height, 0.96 * width, 0.12 * height],  # long diagonal
+                [0.10 * width, 0.05 * height, 0.55 * width, 0.97 * height],  # steep diagonal
+                [0.88 * width, -0.02 * height, 0.88 * width, 1.02 * height],  # vertical (door)
+            ]
+        )
+    lines = np.asarray(lines, dtype=np.float64).reshape(-1, 4)
     hn, wn = int(height + 2 * pad), int(width + 2 * pad)
     low = rng.normal(0.0, [0.06, 0.06, 0.06], (max(2, hn // 40), max(2, wn // 40), 3))
     low = low * 0.35 + low.mean(axis=-1, keepdims=True) * 0.65  # mostly brightness, a little colour
@@ -214,6 +150,8 @@ def _make_wall(height: int, width: int, rng: np.random.Generator, pad: float) ->
         tints=rng.uniform(0.85, 1.12, (64, 64)).astype(np.float32),
         noise=1.0 + low + grain,
         pad=pad,
+        bricks=bool(bricks),
+        colour=tuple(float(c) for c in colour),
     )
 
 
@@ -244,12 +182,15 @@ def _render_wall(wall: _Wall, height: int, width: int, zoom: float) -> np.ndarra
         col = np.floor(u)
         cov_v[par] = _coverage((0.5 - np.abs(u - col - 0.5)) * wall.brick_w * zoom, wall.mortar_hw)
         col_id[par] = col.astype(np.int64) % 64
-    mortar = np.maximum(cov_h[:, None], cov_v[parity]).astype(np.float32)
-    tint = wall.tints[(row.astype(np.int64) % 64)[:, None], col_id[parity]]
-    brick = np.array([205.0, 178.0, 142.0], np.float32)
-    mortar_rgb = np.array([72.0, 64.0, 60.0], np.float32)
-    img = tint[..., None] * brick
-    img += (mortar_rgb - img) * mortar[..., None]
+    brick = np.array(wall.colour, np.float32)
+    if wall.bricks:
+        mortar = np.maximum(cov_h[:, None], cov_v[parity]).astype(np.float32)
+        tint = wall.tints[(row.astype(np.int64) % 64)[:, None], col_id[parity]]
+        mortar_rgb = np.array([72.0, 64.0, 60.0], np.float32)
+        img = tint[..., None] * brick
+        img += (mortar_rgb - img) * mortar[..., None]
+    else:
+        img = np.broadcast_to(brick, (height, width, 3)).copy()
     line_rgb = np.array([35.0, 45.0, 95.0], np.float32)
     for x0, y0, x1, y1 in wall.long_lines:
         n = np.array([y0 - y1, x1 - x0]) / math.hypot(x1 - x0, y1 - y0)
@@ -280,13 +221,15 @@ def _wall_segments_q(wall: _Wall, height: int, width: int, zoom: float) -> tuple
     """Wall lines in q coordinates: (short joints, long lines), each a list of (x0, y0, x1, y1).
 
     Long lines are the horizontal mortar lines spanning the visible q range and the long lines;
-    short ones are the vertical joints between two mortar lines.
+    short ones are the vertical joints between two mortar lines (none without bricks).
     """
     cx, cy = width / 2.0, height / 2.0
     qx0, qx1 = cx - cx / zoom, cx + cx / zoom
     qy0, qy1 = cy - cy / zoom, cy + cy / zoom
     ox, oy = wall.offset
     longs, shorts = [], []
+    if not wall.bricks:
+        return shorts, [tuple(seg) for seg in wall.long_lines]
     for k in range(int(math.floor((qy0 - oy) / wall.brick_h)), int(math.ceil((qy1 - oy) / wall.brick_h)) + 1):
         y = oy + k * wall.brick_h
         if qy0 < y < qy1:
@@ -339,13 +282,16 @@ def _visible_pieces(seg, occluded: np.ndarray, min_length: float) -> list[tuple]
 
 
 def _render_head(
-    img: np.ndarray, mask: np.ndarray, cover: np.ndarray, centre: np.ndarray, focal: float
+    img: np.ndarray, mask: np.ndarray, cover: np.ndarray, centre: np.ndarray, focal: float,
+    tex: np.ndarray,
 ) -> None:
     """Ray-cast one textured, Lambert-shaded sphere into img (float32, in place) over its box.
 
     Per pixel ray d: the angle theta between d and C against the silhouette angle asin(R/|C|) gives
     a 1-px anti-aliased coverage; the hit t = (d.C - sqrt((d.C)^2 - |d|^2 (|C|^2 - R^2))) / |d|^2,
     normal n = (t d - C) / R, texture at longitude atan2(n.e1, n.a) and latitude asin(n.e2).
+    `tex` (h, w, 3) float32 RGB covers longitudes +-80 deg and latitudes -75 .. +62 deg; None
+    only marks the silhouette in mask and cover (img is left alone).
     """
     height, width = img.shape[:2]
     sil = sphere_silhouette(centre, HEAD_RADIUS, focal, height, width, 96)
@@ -368,6 +314,10 @@ def _render_head(
     alpha = np.clip((theta_s - theta) * focal / cos_axis**2 + 0.5, 0.0, 1.0)
     if not np.any(alpha > 0):
         return
+    if tex is None:  # geometry only: the silhouette
+        mask[y0:y1, x0:x1] |= alpha >= 0.5
+        cover[y0:y1, x0:x1] |= alpha > 0.0
+        return
     disc = np.maximum(dc * dc - d2 * (c2 - HEAD_RADIUS**2), 0.0)
     t = (dc - np.sqrt(disc)) / d2
     nx = (t * dx - centre[0]) / HEAD_RADIUS
@@ -379,7 +329,6 @@ def _render_head(
     n2 = nx * e2[0] + ny * e2[1] + nz * e2[2]
     lon = np.arctan2(n1, na)
     lat = np.arcsin(np.clip(n2, -1.0, 1.0))
-    tex = face_texture()
     th, tw = tex.shape[:2]
     # The photo covers longitudes +-80 deg and latitudes -75 (hair) .. +62 deg (chin, neck).
     mu = (tw / 2.0 + lon * (tw / 2.0) / math.radians(80.0) - 0.5).astype(np.float32)
@@ -392,148 +341,3 @@ def _render_head(
     view += (col - view) * al
     mask[y0:y1, x0:x1] |= alpha >= 0.5
     cover[y0:y1, x0:x1] |= alpha > 0.0
-
-
-def _corner_paths(
-    n_heads: int, n_frames: int, height: int, width: int, motion: float, rng: np.random.Generator
-) -> np.ndarray:
-    """Image-plane paths (N, K, 2) of the head centres at the reference focal: each head starts in its
-    quadrant and moves toward its own corner, p(t) = c + (0.3 + 0.55 motion e(t)) (corner - c) + jitter,
-    e(t) = 3 u^2 - 2 u^3 with u = t / (N - 1)."""
-    c = np.array([width / 2.0, height / 2.0])
-    corners = np.array([[0.0, 0.0], [width, 0.0], [width, height], [0.0, height]])
-    order = rng.permutation(4)[:n_heads]
-    u = np.linspace(0.0, 1.0, n_frames) if n_frames > 1 else np.zeros(1)
-    ease = 3 * u**2 - 2 * u**3
-    jitter = rng.uniform(-0.04, 0.04, (n_heads, 2)) * [width, height]
-    frac = 0.3 + 0.55 * motion * ease
-    paths = c + frac[:, None, None] * (corners[order] - c)[None] + jitter[None]
-    return paths
-
-
-# ----------------------------------------------------------------------------------------------
-# the scene
-# ----------------------------------------------------------------------------------------------
-
-
-def make_scene(
-    width: int = 640,
-    height: int = 480,
-    n_frames: int = 60,
-    *,
-    fov: float = 105.0,
-    heads: int = 3,
-    head_size: tuple[float, float] = (60.0, 100.0),
-    motion: float = 1.0,
-    drop_boxes: bool = False,
-    zoom: float = 0.0,
-    seed: int = 0,
-    fps: float = 24.0,
-) -> Scene:
-    """Render a synthetic wide-angle clip with exact ground truth (see `Scene`).
-
-    fov: the diagonal field of view (degrees) of frame 0; heads: 0 to 4 spheres, each `head_size` px
-    across at 640x480 (scaled by min(W, H)/480), each moving toward its own corner (`motion` 0 keeps
-    them in place); drop_boxes: drop a head's box for two consecutive frames now and then (ground
-    truth kept); zoom: the focal grows linearly to (1 + zoom) f0 over the clip (focal becomes (N,));
-    seed: all randomness.
-    """
-    if not 0 <= heads <= 4:
-        raise ValueError(f"heads must be 0..4 (one per corner), got {heads}")
-    if n_frames < 1 or width < 16 or height < 16:
-        raise ValueError("need n_frames >= 1 and an image of at least 16 x 16")
-    rng = np.random.default_rng(seed)
-    f0 = focal_from_fov(fov, height, width)
-    zooms = 1.0 + zoom * (np.linspace(0.0, 1.0, n_frames) if n_frames > 1 else np.zeros(1))
-    focals = f0 * zooms
-    wall = _make_wall(height, width, rng, pad=0.1 * max(width, height) + 4.0)
-    scale = min(width, height) / 480.0
-
-    # Heads: image-plane paths at f0, depth from the size, Z = f0 2R / d.
-    paths = _corner_paths(heads, n_frames, height, width, motion, rng)
-    sizes = rng.uniform(head_size[0], head_size[1], heads) * scale
-    depth = f0 * 2 * HEAD_RADIUS / np.maximum(sizes, 1.0)
-    pos = np.zeros((n_frames, heads, 3))
-    pos[..., 2] = depth[None]
-    pos[..., 0] = (paths[..., 0] - width / 2.0) * depth / f0
-    pos[..., 1] = (paths[..., 1] - height / 2.0) * depth / f0
-
-    frames = np.zeros((n_frames, height, width, 3), np.uint8)
-    masks = np.zeros((n_frames, height, width), bool)
-    faces: list[list[tuple[int, float, float, float, float]]] = []
-    lines: list[np.ndarray] = []
-    line_points: list[list[np.ndarray]] = []
-    n_lm = len(cap_landmarks(np.array([0.0, 0.0, 1.0]), HEAD_RADIUS))
-    landmarks = np.zeros((n_frames, heads, n_lm, 2))
-    radius = np.zeros((n_frames, heads))
-    centres = np.zeros((n_frames, heads, 2))
-    visible = np.zeros((n_frames, heads), bool)
-    dropped = _dropped_boxes(heads, n_frames, rng) if drop_boxes else np.zeros((n_frames, heads), bool)
-    kernel = np.ones((3, 3), np.uint8)
-    wall_img = None
-    for n in range(n_frames):
-        f = float(focals[n])
-        if wall_img is None or zoom != 0.0:
-            wall_img = _render_wall(wall, height, width, float(zooms[n]))
-        img = wall_img.copy()
-        cover = np.zeros((height, width), bool)
-        boxes = []
-        for k in sorted(range(heads), key=lambda k: -np.linalg.norm(pos[n, k])):
-            c = pos[n, k]
-            _render_head(img, masks[n], cover, c, f)
-            centres[n, k] = _project(c, f, height, width)
-            radius[n, k] = _silhouette_radius(c, HEAD_RADIUS, f)
-            landmarks[n, k] = _project(cap_landmarks(c, HEAD_RADIUS), f, height, width)
-            cx, cy = centres[n, k]
-            visible[n, k] = 0 <= cx <= width and 0 <= cy <= height
-            if visible[n, k] and not dropped[n, k]:
-                sil = sphere_silhouette(c, HEAD_RADIUS, f, height, width)
-                bx0, by0 = np.clip(sil.min(axis=0), 0, [width, height])
-                bx1, by1 = np.clip(sil.max(axis=0), 0, [width, height])
-                boxes.append((k, float(bx0), float(by0), float(bx1), float(by1)))
-        frames[n] = np.clip(img + 0.5, 0, 255).astype(np.uint8)
-        faces.append(sorted(boxes))
-        occluded = cv2.dilate(cover.astype(np.uint8), kernel) > 0
-        shorts, longs = _wall_segments_q(wall, height, width, float(zooms[n]))
-        segs, samples = [], []
-        for is_long, group in ((False, shorts), (True, longs)):
-            for seg_q in group:
-                seg = clip_segment(_to_image(seg_q, float(zooms[n]), height, width), width, height)
-                if seg is None:
-                    continue
-                segs.extend(_visible_pieces(seg, occluded, min_length=max(6.0, 10.0 * scale)))
-                if is_long:
-                    samples.append(_sample_segment(seg, 1.0))
-        lines.append(np.asarray(segs, dtype=np.float64).reshape(-1, 4))
-        line_points.append(samples)
-    stereo = np.stack(
-        [stereographic_points(landmarks[n], height, width, float(focals[n])) for n in range(n_frames)]
-    )
-    return Scene(
-        frames=frames,
-        focal=focals.copy() if zoom != 0.0 else float(f0),
-        faces=faces,
-        masks=masks,
-        lines=lines,
-        landmarks=landmarks,
-        stereo_landmarks=stereo,
-        head_radius=radius,
-        head_centres=centres,
-        visible=visible,
-        line_points=line_points,
-        head_positions=pos,
-        fps=float(fps),
-    )
-
-
-def _dropped_boxes(n_heads: int, n_frames: int, rng: np.random.Generator) -> np.ndarray:
-    """(N, K) bool: for each head, about one two-frame gap per 20 frames, away from the ends."""
-    out = np.zeros((n_frames, n_heads), bool)
-    if n_frames < 6:
-        return out
-    for k in range(n_heads):
-        count = max(1, n_frames // 20)
-        starts = rng.choice(np.arange(2, n_frames - 3), size=min(count, n_frames - 5), replace=False)
-        for s in starts:
-            out[s : s + 2, k] = True
-    return out
