@@ -2,10 +2,13 @@
 
 - face error: the RMS of a head's landmarks after the warp against their stereographic image, after
   the best 2-D similarity, in units of the head's image radius, as a ratio to the same for the
-  unwarped (perspective) input. 1 = no correction, 0 = perfect.
-- line bend: for wall lines farther than `margin` (about 2) head radii from every head, the largest
+  unwarped (perspective) input. 1 = no correction, 0 = perfect. Only the landmarks inside the
+  frame count (the frame's edge cuts a head off; what lies beyond is never seen).
+- line bend (far): for wall lines farther than `margin` (2) head radii from every head, the largest
   distance of the warped line from its best-fit (total least squares) straight line, px; p95 over
   lines and frames.
+- line bend beside faces: the same on the parts of wall lines between 1.25 and 2 head radii from
+  the nearest head (`beside_line_bend`), where a corrected face and a straight line meet.
 - wobble: the norm of the second time difference of every vertex, px; p99.
 - border: the largest distance of the mesh border from the frame border, px.
 
@@ -24,9 +27,12 @@ __all__ = [
     "similarity_residual",
     "face_error",
     "line_bend",
+    "beside_line_bend",
+    "BESIDE_BAND",
     "line_deviation",
     "wobble",
     "border_error",
+    "split_face_error",
     "evaluate",
 ]
 
@@ -40,25 +46,33 @@ def _as_meshes(meshes: np.ndarray) -> np.ndarray:
     return m
 
 
-def similarity_residual(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+def similarity_residual(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = None
+                        ) -> np.ndarray:
     """RMS residual of the least-squares 2-D similarity (rotation, scale, translation) src -> dst.
 
-    With points as complex numbers z (src) and w (dst), centred z', w': the best map is
-    w = a z + b with a = sum(conj(z') w') / sum(|z'|^2) (no reflection), and the result is
-    sqrt(mean |w' - a z'|^2). src, dst are (..., P, 2); returns (...). Degenerate src (all points
-    equal) gives the RMS of w' (only the translation fits).
+    With points as complex numbers z (src) and w (dst), centred z', w' (weighted means): the best
+    map is w = a z + b with a = sum(c conj(z') w') / sum(c |z'|^2) (no reflection), and the result
+    is sqrt(sum c |w' - a z'|^2 / sum c). src, dst are (..., P, 2), weights c (..., P) (default
+    all 1; 0 leaves a point out); returns (...), NaN where all weights are 0. Degenerate src (all
+    points equal) gives the RMS of w' (only the translation fits).
     """
     z = np.asarray(src, dtype=np.float64)
     w = np.asarray(dst, dtype=np.float64)
     zc = z[..., 0] + 1j * z[..., 1]
     wc = w[..., 0] + 1j * w[..., 1]
-    zc = zc - zc.mean(axis=-1, keepdims=True)
-    wc = wc - wc.mean(axis=-1, keepdims=True)
-    den = np.sum(np.abs(zc) ** 2, axis=-1, keepdims=True)
-    num = np.sum(np.conj(zc) * wc, axis=-1, keepdims=True)
-    a = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
-    res = wc - a * zc
-    return np.sqrt(np.mean(np.abs(res) ** 2, axis=-1))
+    c = np.ones(zc.shape) if weights is None else np.broadcast_to(
+        np.asarray(weights, dtype=np.float64), zc.shape)
+    total = np.sum(c, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        safe = np.where(total > 0, total, 1.0)
+        zc = zc - np.sum(c * zc, axis=-1, keepdims=True) / safe
+        wc = wc - np.sum(c * wc, axis=-1, keepdims=True) / safe
+        den = np.sum(c * np.abs(zc) ** 2, axis=-1, keepdims=True)
+        num = np.sum(c * np.conj(zc) * wc, axis=-1, keepdims=True)
+        a = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+        res = wc - a * zc
+        out = np.sqrt(np.sum(c * np.abs(res) ** 2, axis=-1) / safe[..., 0])
+    return np.where(total[..., 0] > 0, out, np.nan)
 
 
 def face_error(
@@ -69,12 +83,16 @@ def face_error(
     stereo_landmarks: np.ndarray,
     radius: np.ndarray,
     visible: np.ndarray,
+    *,
+    min_landmarks: int = 6,
 ) -> dict[str, Any]:
     """Face error per head-frame and as a ratio to the unwarped input.
 
     landmarks, stereo_landmarks: (N, K, P, 2) perspective image points of each head's landmarks and
     their stereographic image; radius: (N, K) the head's image radius, px; visible: (N, K) bool.
-    With e(X) = similarity_residual(X, stereo) / radius:
+    Only landmarks inside [0, W] x [0, H] count, and a head-frame with fewer than
+    `min_landmarks` of them in the frame counts as not visible. With
+    e(X) = similarity_residual(X, stereo, in frame) / radius:
       warped[n, k] = e(F_n(landmarks[n, k])), perspective[n, k] = e(landmarks[n, k]) (NaN where not
       visible), per_head_frame = warped / perspective,
       ratio = sum(warped) / sum(perspective) over visible head-frames (1 = no correction, 0 =
@@ -91,11 +109,14 @@ def face_error(
     if m.shape[0] != n_frames:
         raise ValueError(f"{m.shape[0]} meshes for {n_frames} frames of landmarks")
     rad = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n_frames, n_heads))
+    inside = ((lm[..., 0] >= 0) & (lm[..., 0] <= width) & (lm[..., 1] >= 0)
+              & (lm[..., 1] <= height))
     vis = np.broadcast_to(np.asarray(visible, dtype=bool), (n_frames, n_heads))
+    vis = vis & (inside.sum(axis=-1) >= min_landmarks)
     warped_pts = np.stack([warp_points(m[n], height, width, lm[n]) for n in range(n_frames)]) if n_frames else lm
     with np.errstate(invalid="ignore", divide="ignore"):
-        e_warp = np.where(vis, similarity_residual(warped_pts, st) / rad, np.nan)
-        e_persp = np.where(vis, similarity_residual(lm, st) / rad, np.nan)
+        e_warp = np.where(vis, similarity_residual(warped_pts, st, inside) / rad, np.nan)
+        e_persp = np.where(vis, similarity_residual(lm, st, inside) / rad, np.nan)
         per_head_frame = e_warp / e_persp
         num = np.nansum(e_warp, axis=1)
         den = np.nansum(e_persp, axis=1)
@@ -131,6 +152,9 @@ def _runs(keep: np.ndarray) -> list[slice]:
     return [slice(a, b) for a, b in zip(edges[::2], edges[1::2])]
 
 
+BESIDE_BAND = (1.25, 2.0)  # head radii: the band of `beside_line_bend`
+
+
 def line_bend(
     meshes: np.ndarray,
     height: int,
@@ -140,18 +164,20 @@ def line_bend(
     head_radii: np.ndarray | None = None,
     *,
     margin: float = 2.0,
+    band: tuple[float, float] | None = None,
     min_length: float = 20.0,
     min_points: int = 5,
 ) -> dict[str, Any]:
     """Bend of warped wall lines away from heads: the line_deviation of each warped line, px.
 
     lines_points[n][l] is (S, 2): source points sampled densely (about 1 px apart) along wall line
-    l in frame n, in order. Samples outside [0, W] x [0, H] and samples within margin * radius of
-    any head centre in that frame (head_centres (N, K, 2), head_radii (N, K); NaN centres ignored)
-    are dropped; each remaining run of consecutive samples at least `min_length` px long (end to
-    end) and of at least `min_points` samples counts as one line. Returns p95, max, mean of the
-    deviations over all lines and frames (NaN when none), `values` with their `frames`, and
-    `per_frame` (the max per frame, NaN where none).
+    l in frame n, in order. Samples outside [0, W] x [0, H] are dropped, and so are, with
+    d = min_k |p - c_k| / r_k the distance to the nearest head in head radii (head_centres
+    (N, K, 2), head_radii (N, K); NaN centres ignored), samples with d <= margin, or with `band`
+    = (lo, hi) those outside lo <= d <= hi. Each remaining run of consecutive samples at least
+    `min_length` px long (end to end) and of at least `min_points` samples counts as one line.
+    Returns p95, max, mean of the deviations over all lines and frames (NaN when none), `values`
+    with their `frames`, and `per_frame` (the max per frame, NaN where none).
     """
     m = _as_meshes(meshes)
     n_frames = len(lines_points)
@@ -173,8 +199,10 @@ def line_bend(
             p = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
             keep = (p[:, 0] >= 0) & (p[:, 0] <= width) & (p[:, 1] >= 0) & (p[:, 1] <= height)
             if len(hc):
-                dist = np.linalg.norm(p[:, None, :] - hc[None], axis=-1)
-                keep &= np.all(dist > margin * hr[None], axis=1)
+                d = np.min(np.linalg.norm(p[:, None, :] - hc[None], axis=-1) / hr[None], axis=1)
+                keep &= (d >= band[0]) & (d <= band[1]) if band is not None else d > margin
+            elif band is not None:
+                keep[:] = False
             for run in _runs(keep):
                 q = p[run]
                 if len(q) < min_points or np.linalg.norm(q[-1] - q[0]) < min_length:
@@ -196,6 +224,24 @@ def line_bend(
         "frames": f,
         "per_frame": per_frame,
     }
+
+
+def beside_line_bend(
+    meshes: np.ndarray,
+    height: int,
+    width: int,
+    lines_points: Sequence[Sequence[np.ndarray]] | np.ndarray,
+    head_centres: np.ndarray,
+    head_radii: np.ndarray,
+    *,
+    band: tuple[float, float] = BESIDE_BAND,
+    min_length: float = 10.0,
+    min_points: int = 5,
+) -> dict[str, Any]:
+    """Line bend beside faces: `line_bend` on the parts of the lines from band[0] to band[1]
+    (1.25 to 2) head radii from the nearest head, runs of at least `min_length` (10) px."""
+    return line_bend(meshes, height, width, lines_points, head_centres, head_radii, band=band,
+                     min_length=min_length, min_points=min_points)
 
 
 def wobble(meshes: np.ndarray) -> dict[str, Any]:
@@ -233,12 +279,26 @@ def border_error(meshes: np.ndarray, height: int, width: int) -> dict[str, Any]:
     return {"max": float(per_frame.max()), "per_frame": per_frame}
 
 
+def split_face_error(fe: dict[str, Any], dropped: np.ndarray) -> tuple[float, float]:
+    """The face-error ratio (as in `face_error`) over the head-frames in `dropped` (N, K) bool and
+    over the other visible ones: (dropped, rest), NaN where there are none."""
+    w, p = fe["warped"], fe["perspective"]
+    sel = np.asarray(dropped, bool) & np.isfinite(w)
+    rest = ~np.asarray(dropped, bool) & np.isfinite(w)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = [float(np.sum(w[s]) / np.sum(p[s])) if s.any() else float("nan")
+                 for s in (sel, rest)]
+    return ratio[0], ratio[1]
+
+
 def evaluate(meshes: np.ndarray, scene: Any, *, margin: float = 2.0) -> dict[str, Any]:
-    """All four metrics for a synthetic scene (`jaxwarp.synthetic.Scene` or anything alike).
+    """All metrics for a synthetic scene (`jaxwarp.synthetic.Scene` or anything alike).
 
     Uses scene.frames (for H, W), landmarks, stereo_landmarks, head_radius, visible, head_centres
-    and line_points. Returns face_error (the ratio), line_bend (p95), wobble (p99), border (max),
-    and `details` with each metric's full dict.
+    and line_points (and `dropped`, where the scene has it). Returns face_error (the ratio),
+    line_bend (p95 of the far lines), beside_bend (p95 of `beside_line_bend`), wobble (p99),
+    border (max), face_error_dropped and face_error_present (`split_face_error`; NaN without
+    dropped boxes), and `details` with each metric's full dict.
     """
     m = _as_meshes(meshes)
     height, width = np.asarray(scene.frames).shape[1:3]
@@ -248,12 +308,22 @@ def evaluate(meshes: np.ndarray, scene: Any, *, margin: float = 2.0) -> dict[str
     lb = line_bend(
         m, height, width, scene.line_points, scene.head_centres, scene.head_radius, margin=margin
     )
+    bb = beside_line_bend(m, height, width, scene.line_points, scene.head_centres,
+                          scene.head_radius)
     wb = wobble(m)
     bd = border_error(m, height, width)
+    dropped = getattr(scene, "dropped", None)
+    if dropped is None:
+        dropped = np.zeros(np.shape(scene.visible), bool)
+    fd, fp = split_face_error(fe, dropped)
     return {
         "face_error": fe["ratio"],
         "line_bend": lb["p95"],
+        "beside_bend": bb["p95"],
         "wobble": wb["p99"],
         "border": bd["max"],
-        "details": {"face_error": fe, "line_bend": lb, "wobble": wb, "border": bd},
+        "face_error_dropped": fd,
+        "face_error_present": fp,
+        "details": {"face_error": fe, "line_bend": lb, "beside_bend": bb, "wobble": wb,
+                    "border": bd},
     }
