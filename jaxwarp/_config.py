@@ -28,6 +28,12 @@ class Config:
             of vertices); > 0 averages the region over each vertex's dual cell (smoother in time).
         tol_px: the solve stops when the preconditioned error estimate is below this, in px.
         max_iters: the most CG iterations per linear solve.
+        normalise: weigh the face term per face, the temporal term per unit area and the line
+            term per unit of line length (`jaxwarp.energy._weights`), so that the weights do not
+            depend on the mesh density, the frame size or the face size (the paper: False).
+        line_taper_inner, line_taper_outer: the line weight near each face, in units of the face
+            region's radius from its centre (1 = the region's edge): none up to inner, all of
+            it from outer on, a smooth ramp between (`energy.line_taper`; 0, 0: no taper).
     """
 
     height: int
@@ -46,6 +52,9 @@ class Config:
     region_softness: float = 1.0
     tol_px: float = 5e-3
     max_iters: int = 400
+    normalise: bool = False
+    line_taper_inner: float = 0.0
+    line_taper_outer: float = 0.0
 
     @property
     def cell(self) -> tuple[float, float]:
@@ -72,8 +81,9 @@ _PAPER = dict(
 # - lambda_b large: the frame border stays on the border (the paper's soft 4 let corner faces pull
 #   it in by several px). The preconditioner inverts the boundary exactly, so this costs nothing.
 _DEFAULT = dict(
-    face=32.0, smooth=1.0, edge=2.0, boundary=1024.0, line=2048.0, coherence=16.0,
-    temporal=128.0, scale=1.0, region_softness=1.0,
+    face=128.0, smooth=1.0, edge=2.0, boundary=1024.0, line=8192.0, coherence=16.0,
+    temporal=128.0, scale=1e-3, region_softness=1.0, normalise=True, line_taper_inner=1.5,
+    line_taper_outer=5.0,
 )
 
 PRESETS = {"paper": _PAPER, "default": _DEFAULT}
@@ -118,4 +128,8 @@ def make_config(preset: str = "default", *, height: int, width: int, **overrides
     if int(values["rows"]) < 2 or int(values["cols"]) < 2:
         raise ValueError(f"mesh must be at least 2x2, got {values['cols']}x{values['rows']}")
     values["rows"], values["cols"] = int(values["rows"]), int(values["cols"])
+    lo, hi = float(values.get("line_taper_inner", 0.0)), float(values.get("line_taper_outer", 0.0))
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo and 0 <= hi):
+        raise ValueError(f"line_taper_inner and line_taper_outer must be finite and >= 0, got "
+                         f"{lo!r}, {hi!r}")
     return Config(height=int(height), width=int(width), **values)

@@ -44,6 +44,7 @@ def test_round_trip_gives_the_frame_data_back():
     np.testing.assert_array_equal(back.line_quad, fd.line_quad)
     np.testing.assert_allclose(back.line_coef, fd.line_coef, atol=1e-5)
     np.testing.assert_allclose(back.line_normal, fd.line_normal, atol=1e-5)
+    np.testing.assert_allclose(back.line_mid, fd.line_mid, atol=1e-4)  # for the line taper
 
 
 def test_compact_frame_is_frame_data_kept_small():

@@ -21,7 +21,8 @@ H, W, FOCAL = 120, 160, 70.0
 T, F = 2, 2
 CONFIGS = {
     "paper": make_config("paper", height=H, width=W),  # its own 25 x 33 mesh
-    "default": make_config("default", height=H, width=W, rows=7, cols=9),
+    # per-vertex weights (normalised, a 20 px cell of this 7 x 9 mesh weighs 64 units of area)
+    "default": make_config("default", height=H, width=W, rows=7, cols=9, normalise=False),
 }
 BOXES = [
     [(0, 12.0, 14.0, 42.0, 50.0), (1, 112.0, 60.0, 140.0, 92.0)],

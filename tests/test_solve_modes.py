@@ -13,7 +13,8 @@ from jaxwarp.solve import MODES, StreamingSolver, solve_meshes, time_bucket
 # degrees diagonal). Compiled block lengths used: 8 (full / per-frame on 6 frames), 3 (window
 # P = K = 1, sequential K = 2), 1 (one frame; sequential K = 0).
 H, W, FOCAL, N = 120, 160, 70.0, 6
-CFG = make_config("default", height=H, width=W, rows=7, cols=9)
+# normalise=False: the per-vertex weights (normalised, a 20 px cell weighs 64 units of area here)
+CFG = make_config("default", height=H, width=W, rows=7, cols=9, normalise=False)
 GRID = uniform_grid(H, W, 7, 9)
 LINES = np.array([[0.0, 110.0, 70.0, 115.0], [150.0, 0.0, 155.0, 60.0], [60.0, 20.0, 60.0, 80.0]])
 FACE_A = (0, 12.0, 14.0, 42.0, 50.0)  # top left, near the corner: strongly stretched

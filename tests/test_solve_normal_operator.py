@@ -15,7 +15,9 @@ H, W, R, C, FOCAL = 12, 16, 4, 5, 10.0
 T, F = 3, 2
 # default weights (soft regions, lambda_b = 1024) with lambda_s, lambda_e changed so that a
 # mix-up of the two would show
-CFG = make_config("default", height=H, width=W, rows=R, cols=C, smooth=0.75, edge=3.0)
+# per-vertex weights (lambda_t is the link weight) and no line taper (every piece weighs lambda_l)
+CFG = make_config("default", height=H, width=W, rows=R, cols=C, smooth=0.75, edge=3.0,
+                  normalise=False, line_taper_inner=0.0, line_taper_outer=0.0)
 
 
 @pytest.fixture

@@ -15,6 +15,17 @@ from ._data import (
     validate_boxes,
 )
 from ._lines import bilinear_weights, split_segments
+from ._weights import (
+    LENGTH_CELLS,
+    face_scale_weights,
+    face_vertex_weights,
+    length_unit,
+    line_piece_weights,
+    line_taper,
+    piece_lengths,
+    region_moments,
+    temporal_weight,
+)
 from ._terms import (
     boundary_residual,
     coherence_residual,

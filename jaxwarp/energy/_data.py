@@ -5,7 +5,8 @@ each face's region as vertex weights, and the line pieces (a few hundred kB). `C
 the same kept small (a few kB: no stereographic mesh, the segments instead of the pieces, the
 membership cropped), which a long video keeps for every frame; `expand` gives the `FrameData`
 back. `stack_block` pads T frames, F face slots and S line pieces to static sizes and folds the
-weights in: that is the `Block` pytree the residuals and the solver see.
+weights in (`_weights`: normalised per face, per unit area and per unit of line length, and the
+line taper near faces): that is the `Block` pytree the residuals and the solver see.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from jaxtyping import Array, Float, Int
 from .._config import Config
 from ..projection import stereographic_mesh, uniform_grid
 from ._lines import split_segments
+from ._weights import face_scale_weights, face_vertex_weights, line_piece_weights, temporal_weight
 
 __all__ = ["FrameData", "frame_data", "CompactFrame", "compact", "compact_frame", "expand",
            "as_frame_data", "check_segments", "Block", "stack_block", "rows_bucket",
@@ -45,6 +47,8 @@ class FrameData:
             similarity is written about it.
         line_quad, line_coef, line_normal: (S, 2) int, (S, 4), (S, 2) line pieces (see
             `split_segments`).
+        line_mid: (S, 2) each piece's midpoint in px (for the line taper near faces), or None
+            where unknown (then the taper cannot be applied).
     """
 
     focal: float
@@ -57,6 +61,7 @@ class FrameData:
     line_quad: np.ndarray
     line_coef: np.ndarray
     line_normal: np.ndarray
+    line_mid: np.ndarray | None = None
 
     @property
     def num_faces(self) -> int:
@@ -195,7 +200,8 @@ def frame_data(cfg: Config, focal: float, faces=None, mask=None, lines=None) -> 
         members.append(m)
         weights.append(math.tanh(2.0 * r_k / r_max))
         centres.append((m[..., None] * stereo).sum(axis=(0, 1)) / total)
-    quad, coef, normal = split_segments(check_segments(lines), H, W, cfg.rows, cfg.cols)
+    quad, coef, normal, mid = split_segments(check_segments(lines), H, W, cfg.rows, cfg.cols,
+                                             midpoints=True)
     F = len(ids)
     return FrameData(
         focal=focal,
@@ -208,6 +214,7 @@ def frame_data(cfg: Config, focal: float, faces=None, mask=None, lines=None) -> 
         line_quad=quad,
         line_coef=coef,
         line_normal=normal,
+        line_mid=mid,
     )
 
 
@@ -283,11 +290,12 @@ def expand(cfg: Config, cf: CompactFrame) -> FrameData:
     member = np.zeros((cf.num_faces, R, C))
     for k, ((r0, r1, c0, c1), crop) in enumerate(zip(cf.member_box.tolist(), cf.member)):
         member[k, r0:r1, c0:c1] = crop
-    quad, coef, normal = split_segments(cf.lines.astype(np.float64), H, W, R, C)
+    quad, coef, normal, mid = split_segments(cf.lines.astype(np.float64), H, W, R, C,
+                                             midpoints=True)
     return FrameData(
         focal=cf.focal, stereo=stereo, face_ids=cf.face_ids, face_boxes=cf.face_boxes,
         face_member=member, face_weight=cf.face_weight, face_centre=cf.face_centre,
-        line_quad=quad, line_coef=coef, line_normal=normal,
+        line_quad=quad, line_coef=coef, line_normal=normal, line_mid=mid,
     )
 
 
@@ -316,15 +324,16 @@ class Block(eqx.Module):
 
     grid: Float[Array, "R C 2"]
     dstereo: Float[Array, "T R C 2"]  # M_u - grid
-    fw: Float[Array, "T F R C"]  # lambda_f * w_k * membership
+    fw: Float[Array, "T F R C"]  # lambda_f * w_k * membership (per face: `face_vertex_weights`)
     fcen: Float[Array, "T F 2"]  # u_bar_k
-    fscale: Float[Array, "T F"]  # lambda_f * scale weight on (a - 1)^2, 0 for empty slots
+    fscale: Float[Array, "T F"]  # the weight on (a - 1)^2 (`face_scale_weights`), 0 if empty
     fempty: Float[Array, "T F"]  # 1 for an empty slot (its similarity is pinned to identity)
     coh: Float[Array, "T F"]  # lambda_c where slot k holds the same track at t and t-1
-    tlink: Float[Array, " T"]  # lambda_t on the link t-1 -> t
+    tlink: Float[Array, " T"]  # lambda_t on the link t-1 -> t (`temporal_weight`)
     prev_x: Float[Array, "R C 2"]
     prev_theta: Float[Array, "F 4"]
-    line_rows: Float[Array, "T Rq Cq K 8"]  # sqrt(lambda_l) * (k kron n) per piece, per quad
+    line_rows: Float[Array, "T Rq Cq K 8"]  # sqrt(w) * (k kron n) per piece, per quad, with
+    # w = lambda_l tau nu (`line_piece_weights`: the taper near faces, per unit of length)
 
 
 MAX_ROWS_PER_QUAD = 8
@@ -336,17 +345,19 @@ def rows_bucket(frames) -> int:
     return bucket(min(need, MAX_ROWS_PER_QUAD))
 
 
-def _quad_rows(fd: FrameData, rq: int, cq: int, K: int, weight: float) -> np.ndarray:
+def _quad_rows(fd: FrameData, rq: int, cq: int, K: int, weight) -> np.ndarray:
     """The line rows g = sqrt(w) k_{l,q} kron n_hat of one frame, grouped by quad: (rq, cq, K, 8).
 
-    A quad with more than K pieces (only when K = 8) is replaced by 8 rows with the same Gram
-    matrix sum g g^T (from its eigendecomposition), which is exact: the energy only sees g g^T.
+    `weight` is one w for every piece or (S,) one per piece (`line_piece_weights`). A quad with
+    more than K pieces (only when K = 8) is replaced by 8 rows with the same Gram matrix
+    sum g g^T (from its eigendecomposition), which is exact: the energy only sees g g^T.
     """
     out = np.zeros((rq, cq, K, 8))
     m = fd.num_pieces
-    if not m or weight <= 0:
+    w = np.broadcast_to(np.asarray(weight, dtype=np.float64), (m,))
+    if not m or not np.any(w > 0):
         return out
-    g = math.sqrt(weight) * (fd.line_coef[:, :, None] * fd.line_normal[:, None, :]).reshape(m, 8)
+    g = np.sqrt(w)[:, None] * (fd.line_coef[:, :, None] * fd.line_normal[:, None, :]).reshape(m, 8)
     lin = fd.line_quad[:, 0] * cq + fd.line_quad[:, 1]
     order = np.argsort(lin, kind="stable")
     lin, g = lin[order], g[order]
@@ -392,33 +403,37 @@ def stack_block(cfg: Config, frames: list, slots: list[dict], T: int, F: int, K:
     tlink = np.zeros(T)
     rq, cq = R - 1, C - 1
     line_rows = np.zeros((T, rq, cq, K, 8), dtype=big)
-    w_line = cfg.line if lines else 0.0
+    use_lines = lines and cfg.line > 0
+    w_time = temporal_weight(cfg)
     track_at = []
     for t, fd in enumerate(frames):
         dstereo[t] = fd.stereo - grid
         owner = {}
+        face_w, scale_w = face_vertex_weights(fd, cfg), face_scale_weights(fd, cfg)
         for k, tid in enumerate(fd.face_ids.tolist()):
             s = slots[t][tid]
-            w = cfg.face * fd.face_weight[k] * fd.face_member[k]
+            w = face_w[k]
             if not np.any(w > 0):  # e.g. a face at the exact centre: w_k = 0, nothing to correct
                 continue
             fw[t, s] = w
             fcen[t, s] = fd.face_centre[k]
-            fscale[t, s] = cfg.face * cfg.scale
+            fscale[t, s] = scale_w[k]
             fempty[t, s] = 0.0
             owner[s] = tid
         track_at.append(owner)
-        if w_line > 0 and min(fd.pieces_per_quad, MAX_ROWS_PER_QUAD) > K:
+        if not use_lines:
+            continue
+        if min(fd.pieces_per_quad, MAX_ROWS_PER_QUAD) > K:
             raise ValueError(f"{fd.pieces_per_quad} line pieces in a quad do not fit K = {K}")
-        line_rows[t] = _quad_rows(fd, rq, cq, K, w_line)
+        line_rows[t] = _quad_rows(fd, rq, cq, K, line_piece_weights(fd, cfg, grid))
     if temporal:
         for t in range(1, n):
-            tlink[t] = cfg.temporal
+            tlink[t] = w_time
             for s, tid in track_at[t].items():
                 if track_at[t - 1].get(s) == tid:
                     coh[t, s] = cfg.coherence
         if prev_x is not None and n:
-            tlink[0] = cfg.temporal
+            tlink[0] = w_time
             if prev_tracks:
                 for s, tid in track_at[0].items():
                     if prev_tracks.get(tid) == s:

@@ -57,19 +57,21 @@ def _clip_many(seg: np.ndarray, width: float, height: float):
 
 
 def split_segments(segments: np.ndarray, height: int, width: int, rows: int, cols: int,
-                   min_length: float = 1e-6):
+                   min_length: float = 1e-6, *, midpoints: bool = False):
     """Split segments (L, 4) `x0, y0, x1, y1` at the grid's quads.
 
     Returns `(quad, coef, normal)`: quad (S, 2) int (r, c) of each piece's quad, coef (S, 4) the
     bilinear coefficient differences k_{l,q}, normal (S, 2) the unit normal of the whole input
-    segment (the direction of l_hat, turned by 90 degrees). Pieces shorter than `min_length` px
-    are dropped. Segments are clipped to the frame first. Vectorised over segments and pieces.
+    segment (the direction of l_hat, turned by 90 degrees); with `midpoints` also mid (S, 2), the
+    midpoint (p_a + p_b) / 2 of each piece in px. Pieces shorter than `min_length` px are
+    dropped. Segments are clipped to the frame first. Vectorised over segments and pieces.
     """
     seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
     bad = ~np.all(np.isfinite(seg), axis=1)
     if np.any(bad):
         raise ValueError(f"line segment has non-finite coordinates: {tuple(seg[bad][0])}")
-    empty = np.zeros((0, 2), np.int32), np.zeros((0, 4)), np.zeros((0, 2))
+    empty = (np.zeros((0, 2), np.int32), np.zeros((0, 4)), np.zeros((0, 2))) + (
+        (np.zeros((0, 2)),) if midpoints else ())
     if not len(seg):
         return empty
     hx, hy = width / (cols - 1), height / (rows - 1)
@@ -101,4 +103,5 @@ def split_segments(segments: np.ndarray, height: int, width: int, rows: int, col
     pb = aa + tb[:, None] * dd
     wa = bilinear_weights(pa[:, 0] / hx - c, pa[:, 1] / hy - r)
     wb = bilinear_weights(pb[:, 0] / hx - c, pb[:, 1] / hy - r)
-    return np.stack([r, c], axis=1), wb - wa, normal[li]
+    out = np.stack([r, c], axis=1), wb - wa, normal[li]
+    return out + (mid,) if midpoints else out

@@ -53,7 +53,8 @@ def face_residual(X, theta, block: Block):
     """Eq. face_term, first part: sqrt(lambda_f w_k m_ki) (v_i - (S_k u_i' + t_k)), (T, F, R, C, 2).
 
     v_i = p_i + X_i; u_i' = u_i - u_bar_k; m_ki is vertex i's membership in face k's region
-    (binary in the paper; soft by default, see `Config.region_softness`).
+    (binary in the paper; soft by default, see `Config.region_softness`). With
+    `Config.normalise` the weight carries the vertex's area too (`face_vertex_weights`).
     """
     V = block.grid + X
     target = similarity_target(theta, block.grid + block.dstereo, block.fcen)
@@ -64,6 +65,7 @@ def scale_residual(theta, block: Block):
     """Eq. face_term, second part: sqrt(lambda_f w_s) (a_k - s_t) with s_t = 1, (T, F).
 
     Empty slots get sqrt(1) (theta - identity) instead, which pins their unused similarity.
+    With `Config.normalise` w_s carries the face region's second moment (`face_scale_weights`).
     """
     ident = jnp.array([1.0, 0.0, 0.0, 0.0], dtype=theta.dtype)
     scale = jnp.sqrt(block.fscale) * (theta[..., 0] - 1.0)
@@ -109,7 +111,8 @@ def temporal_residual(X, block: Block):
     """Eq. temporal_term: sqrt(lambda_t) (v_i^(n) - v_i^(n-1)), (T, R, C, 2).
 
     Row 0 links frame 0 to the mesh held fixed before the block (Eq. temporal_term_seq) when
-    `tlink[0]` > 0; padded frames have zero links.
+    `tlink[0]` > 0; padded frames have zero links. With `Config.normalise` lambda_t carries the
+    vertex's area (`temporal_weight`).
     """
     prev = jnp.concatenate([block.prev_x[None], X[:-1]], axis=0)
     return jnp.sqrt(block.tlink)[:, None, None, None] * (X - prev)
@@ -134,7 +137,9 @@ def line_residual(X, block: Block):
     """Eq. single_line_term with s_{l,q} at its optimum (l_hat^T l_hat)^{-1} l_hat^T l:
     ||l - s* l_hat||^2 = (n_hat . l)^2 with n_hat the unit normal of l_hat and l = Q_q k_{l,q}.
     Since the undeformed quad reproduces l_hat exactly, n_hat . (Q_q k) = n_hat . (X_q k).
-    Returns sqrt(lambda_l) n_hat . (X_q k) per quad and row, (T, R-1, C-1, K).
+    Returns sqrt(w) n_hat . (X_q k) per quad and row, (T, R-1, C-1, K), with the piece's weight
+    w = lambda_l tau nu: the taper tau near faces and, with `Config.normalise`, nu = u / l per unit
+    of length (`line_piece_weights`).
     """
     # one contraction: a broadcast product and a sum is 5x slower here, and so is its transpose
     return jnp.einsum("trcki,trci->trck", block.line_rows, quad_corners(X))
