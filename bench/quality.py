@@ -1,14 +1,22 @@
-"""The synthetic ground-truth benchmark of the warp (issue: "A synthetic benchmark with ground truth").
+"""The warp's quality on the scene suite, training and held-out side by side (issue 10).
 
-Scenes from `jaxwarp.synthetic.make_scene`: 640x480, 105 deg diagonal FOV, 2-4 heads 60-100 px
-across (spheres textured with a real face) moving toward the corners over 60 frames, a brick wall
-with straight lines; true faces, masks and lines are given. For each preset in `full` mode:
-face error (1 = no correction, 0 = perfect), line bend p95 (px, lines farther than 2 head radii
-from every head), wobble p99 (px), border (px). Also: no faces -> identity, and the flicker test
-(boxes dropped for two frames now and then): face error in the dropped frames, full vs per_frame.
+Scenes: `jaxwarp.synthetic.training` (the set bench/tune.py tunes on) and
+`jaxwarp.synthetic.held_out` (other seeds, other parameter ranges: never tuned on), 640x480, 48
+frames at 24 fps, with their true faces (detector-like boxes, some dropped now and then), masks
+and lines. For each set, preset and mode (`full`, and `sequential` with K = 8):
 
-    python -m bench.quality            # 3 scenes x 60 frames
-    python -m bench.quality --quick    # 1 scene x 30 frames
+- face error (1 = no correction, 0 = perfect): the mean over scenes and the worst scene, and
+  over the whole set the head-frames whose box was dropped against the rest;
+- far-line bend p95 (lines more than 2 head radii from every head) and beside-face bend p95
+  (the parts from 1.25 to 2 head radii), over all of the set's lines and frames, px;
+- wobble p99 over all vertices and frames, px; border, the largest over the set, px.
+
+Then the held-out set rendered at 640x480, 1920x1080 and 3840x2160 (`full`; the weights are
+normalised, so the face error should not change), no faces -> identity in every mode, and the
+targets. Writes bench/results/quality.md.
+
+    python -m bench.quality                    # ~30 min on 2 busy cores
+    python -m bench.quality --quick            # 2 + 2 scenes x 24 frames, one resolution
 """
 
 from __future__ import annotations
@@ -20,84 +28,121 @@ import time
 import numpy as np
 
 import jaxwarp
-from jaxwarp import metrics, synthetic
+from jaxwarp import synthetic
+from jaxwarp.synthetic import held_out, training
 
-SCENES = [dict(seed=0, heads=3), dict(seed=1, heads=2), dict(seed=2, heads=4)]
-TARGETS = {"face_error": 0.40, "line_bend": 0.3, "wobble": 0.15, "border": 0.5}
+from . import tune_eval as E
+from ._common import git_commit
+
+TARGETS = [("face_error", "<=", 0.25), ("face_worst", "<=", 0.30), ("far_bend", "<=", 0.15),
+           ("beside_bend", "<=", 1.0), ("wobble", "<=", 0.08), ("border", "<=", 0.005)]
+COLUMNS = ("face_error", "face_worst", "face_dropped", "face_present", "far_bend", "beside_bend",
+           "wobble", "border")
+HEADER = ("| set | preset | mode | face error mean | worst scene | dropped boxes | the rest | "
+          "far-line bend p95 px | beside-face bend p95 px | wobble p99 px | border px | s |")
 
 
-def run(scene, **kw):
+def run_set(scenes, preset: str, mode: str) -> tuple[dict, list[dict], float]:
     t0 = time.perf_counter()
-    res = jaxwarp.correct_video(scene.frames, scene.focal, faces=scene.faces, masks=scene.masks,
-                                lines=scene.lines, **kw)
-    return res, time.perf_counter() - t0
+    results = [E.run(sc, preset=preset, mode=mode, lookahead=8, fast=False) for sc in scenes]
+    for r in results:
+        r.pop("meshes")
+    return E.pool(results), results, time.perf_counter() - t0
+
+
+def _row(name, preset, mode, s, seconds):
+    vals = " | ".join(f"{s[k]:.3f}" for k in COLUMNS)
+    return f"| {name} | {preset} | {mode} | {vals} | {seconds:.0f} |"
+
+
+def identity_check() -> float:
+    sc = synthetic.make_scene(160, 120, 8, heads=0, seed=3)
+    worst = 0.0
+    for mode in jaxwarp.MODES:
+        res = jaxwarp.correct_video(sc.frames, sc.focal, faces=sc.faces, masks=sc.masks,
+                                    lines=sc.lines, mode=mode, past=2, lookahead=2)
+        worst = max(worst, float(np.abs(res.meshes - res.grid).max()))
+    return worst
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--frames", type=int, default=None)
+    ap.add_argument("--training", type=int, default=None, help="training scenes (default all)")
+    ap.add_argument("--held-out", type=int, default=None, help="held-out scenes (default all)")
+    ap.add_argument("--no-resolutions", action="store_true")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
                                                   "quality.md"))
     args = ap.parse_args()
-    n = 30 if args.quick else 60
-    scenes = SCENES[:1] if args.quick else SCENES
-    lines = ["# bench/quality.py" + (" --quick" if args.quick else ""), "",
-             f"{len(scenes)} scene(s), {n} frames, 640x480, 105 deg; `full` mode; load "
-             f"{os.getloadavg()[0]:.1f}", "",
-             "| preset | scene | face error | line bend p95 px | wobble p99 px | border px |",
-             "|---|---|---|---|---|---|"]
+    n = args.frames or (24 if args.quick else 48)
+    n_tr = args.training or (2 if args.quick else training.COUNT)
+    n_ho = args.held_out or (2 if args.quick else held_out.COUNT)
+    out = [f"# bench/quality.py" + (" --quick" if args.quick else ""), "",
+           f"commit {git_commit()}; load {os.getloadavg()[0]:.1f} at the start. Training scenes "
+           f"0-{n_tr - 1} and held-out scenes 0-{n_ho - 1}, 640x480, {n} frames, true faces "
+           f"(detector-like boxes), masks and lines.", "", HEADER,
+           "|" + "---|" * 13]
+    sets = {"training": [training.scene(i, 640, 480, n, pixels=False) for i in range(n_tr)],
+            "held-out": [held_out.scene(i, 640, 480, n, pixels=False) for i in range(n_ho)]}
+    per_scene = []
     summary = {}
-    for preset in ("paper", "default"):
-        vals = []
-        for spec in scenes:
-            sc = synthetic.make_scene(n_frames=n, **spec)
-            res, _ = run(sc, preset=preset)
-            ev = metrics.evaluate(res.meshes, sc)
-            v = [ev["face_error"], ev["line_bend"], ev["wobble"], ev["border"]]
-            vals.append(v)
-            lines.append(f"| {preset} | seed {spec['seed']}, {spec['heads']} heads | "
-                         + " | ".join(f"{x:.3f}" for x in v) + " |")
-        vals = np.array(vals)
-        summary[preset] = vals
-        lines.append(f"| **{preset}** | mean / worst | " + " | ".join(
-            f"**{m:.3f}** / {w:.3f}" for m, w in zip(vals.mean(0), vals.max(0))) + " |")
-    d = summary["default"].max(0)
-    lines += ["", "Targets for `default` (worst scene): " + ", ".join(
-        f"{k} {d[i]:.3f} {'<=' if d[i] <= t else '>'} {t} ({'met' if d[i] <= t else 'MISSED'})"
-        for i, (k, t) in enumerate(TARGETS.items()))]
+    runs = [("default", "full"), ("default", "sequential")]
+    for preset, mode in runs:
+        for name, scenes in sets.items():
+            s, res, sec = run_set(scenes, preset, mode)
+            summary[(name, preset, mode)] = s
+            out.append(_row(name, preset, mode, s, sec))
+            print(out[-1], flush=True)
+            per_scene += [(name, preset, mode, sc.name, r) for sc, r in zip(scenes, res)]
+    if not args.quick:
+        s, res, sec = run_set(sets["held-out"], "paper", "full")
+        out.append(_row("held-out", "paper", "full", s, sec))
+        print(out[-1], flush=True)
 
-    # no faces -> identity
-    sc0 = synthetic.make_scene(n_frames=8, heads=0, seed=3)
-    worst = 0.0
-    for mode in jaxwarp.MODES:
-        res, _ = run(sc0, mode=mode, past=2, lookahead=2)
-        worst = max(worst, float(np.abs(res.meshes - res.grid).max()))
-    lines.append(f"No faces -> identity: largest |mesh - grid| over all modes {worst:.2e} px "
-                 f"(target <= 0.01).")
+    out += ["", "Targets (issue 10; held-out set, default preset):", ""]
+    for mode in ("full", "sequential"):
+        s = summary[("held-out", "default", mode)]
+        parts = []
+        for key, op, lim in TARGETS:
+            ok = s[key] <= lim
+            parts.append(f"{key} {s[key]:.3f} {'<=' if ok else '>'} {lim} "
+                         f"({'met' if ok else 'MISSED'})")
+        ratio = s["face_dropped"] / s["face_present"]
+        parts.append(f"dropped / rest {ratio:.2f} {'<=' if ratio <= 1.2 else '>'} 1.2 "
+                     f"({'met' if ratio <= 1.2 else 'MISSED'})")
+        out.append(f"- {mode}: " + "; ".join(parts))
 
-    # flicker: boxes dropped for two frames now and then
-    scd = synthetic.make_scene(n_frames=n, seed=4, heads=3, drop_boxes=True)
-    dropped = np.zeros((n, scd.landmarks.shape[1]), bool)
-    for t in range(n):
-        present = {f[0] for f in scd.faces[t]}
-        dropped[t] = [scd.visible[t, k] and k not in present for k in range(dropped.shape[1])]
-    rows = []
-    for mode in ("full", "per_frame"):
-        res, _ = run(scd, mode=mode)
-        fe = metrics.face_error(res.meshes, 480, 640, scd.landmarks, scd.stereo_landmarks,
-                                scd.head_radius, scd.visible)
-        w, p = fe["warped"], fe["perspective"]
-        ratio = lambda sel: float(np.nansum(w[sel]) / np.nansum(p[sel]))  # noqa: E731
-        rows.append((mode, ratio(dropped), ratio(~dropped & scd.visible)))
-    lines.append("")
-    lines.append("Dropped boxes (two frames now and then): face error of a head in the frames where "
-                 "its box is missing, against the frames where it is present:")
-    lines.append("")
-    lines.append("| mode | face error, box dropped | face error, box present |")
-    lines.append("|---|---|---|")
-    for mode, a, b in rows:
-        lines.append(f"| {mode} | {a:.3f} | {b:.3f} |")
-    text = "\n".join(lines) + "\n"
+    if not args.quick and not args.no_resolutions:
+        out += ["", "The held-out set at three frame sizes (`full`, default preset; the same "
+                "specs rendered at each size, the mesh 64 cells across the long side):", "",
+                "| size | mesh | face error mean | worst scene | far-line bend p95 px | "
+                "beside-face bend p95 px | wobble p99 px | CG iterations (scene 0) | s |",
+                "|---|---|---|---|---|---|---|---|---|"]
+        base = None
+        for w, h in ((640, 480), (1920, 1080), (3840, 2160)):
+            scenes = sets["held-out"] if (w, h) == (640, 480) else [
+                held_out.scene(i, w, h, n, pixels=False) for i in range(n_ho)]
+            s, _, sec = run_set(scenes, "default", "full")
+            cfg = E.config(scenes[0])
+            iters = E.cg_iterations(cfg, E.frame_datas(cfg, scenes[0]))
+            base = base or s["face_error"]
+            out.append(f"| {w}x{h} | {cfg.cols}x{cfg.rows} | {s['face_error']:.3f} "
+                       f"({100 * (s['face_error'] / base - 1):+.1f} %) | {s['face_worst']:.3f} | "
+                       f"{s['far_bend']:.3f} | {s['beside_bend']:.3f} | {s['wobble']:.3f} | "
+                       f"{iters} | {sec:.0f} |")
+            print(out[-1], flush=True)
+
+    out += ["", f"No faces -> identity: largest |mesh - grid| over all modes "
+                f"{identity_check():.2e} px.", "", "Per scene:", "",
+            "| set | preset | mode | scene | face error | dropped | rest | far bend p95 | "
+            "beside bend p95 | wobble p99 | border |", "|" + "---|" * 11]
+    for name, preset, mode, scene, r in per_scene:
+        out.append(f"| {name} | {preset} | {mode} | {scene} | " + " | ".join(
+            f"{r[k]:.3f}" for k in ("face_error", "face_error_dropped", "face_error_present",
+                                    "line_bend", "beside_bend", "wobble", "border")) + " |")
+    out.append(f"\nload at the end {os.getloadavg()[0]:.1f}")
+    text = "\n".join(out) + "\n"
     print(text)
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     with open(args.out, "w") as f:
