@@ -22,6 +22,7 @@ targets. Writes bench/results/quality.md.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import time
 
@@ -30,6 +31,7 @@ import numpy as np
 import jaxwarp
 from jaxwarp import synthetic
 from jaxwarp.synthetic import held_out, training
+from jaxwarp.synthetic._suite import render_spec
 
 from . import tune_eval as E
 from ._common import git_commit
@@ -45,14 +47,22 @@ HEADER = ("| set | preset | mode | face error mean | worst scene | dropped boxes
 def run_set(scenes, preset: str, mode: str) -> tuple[dict, list[dict], float]:
     t0 = time.perf_counter()
     results = [E.run(sc, preset=preset, mode=mode, lookahead=8, fast=False) for sc in scenes]
-    for r in results:
+    for sc, r in zip(scenes, results):
         r.pop("meshes")
+        if not r["converged"]:
+            print(f"  {sc.name} {preset} {mode}: not converged (estimated error "
+                  f"{r['error_px']:.3g} px)", flush=True)
     return E.pool(results), results, time.perf_counter() - t0
 
 
 def _row(name, preset, mode, s, seconds):
     vals = " | ".join(f"{s[k]:.3f}" for k in COLUMNS)
     return f"| {name} | {preset} | {mode} | {vals} | {seconds:.0f} |"
+
+
+def _no_drops(spec):
+    return dataclasses.replace(spec, heads=tuple(dataclasses.replace(h, drops=())
+                                                 for h in spec.heads))
 
 
 def identity_check() -> float:
@@ -98,6 +108,12 @@ def main():
     if not args.quick:
         s, res, sec = run_set(sets["held-out"], "paper", "full")
         out.append(_row("held-out", "paper", "full", s, sec))
+        print(out[-1], flush=True)
+        # the same scenes with no box dropped: what filling the gaps of a track could reach
+        whole = [render_spec(_no_drops(held_out.spec(i)), 640, 480, n, pixels=False)
+                 for i in range(n_ho)]
+        s, res, sec = run_set(whole, "default", "full")
+        out.append(_row("held-out, no box dropped", "default", "full", s, sec))
         print(out[-1], flush=True)
 
     out += ["", "Targets (issue 10; held-out set, default preset):", ""]

@@ -45,8 +45,13 @@ def objective(summary: dict) -> float:
     return summary["face_error"] + sum(4.0 * max(0.0, r - 1.0) + 0.02 * r for r in rel)
 
 
-def evaluate(scenes, overrides: dict) -> dict:
-    return E.pool([E.run(sc, **overrides) for sc in scenes])
+def evaluate(scenes, overrides: dict, log=print) -> dict:
+    results = [E.run(sc, **overrides) for sc in scenes]
+    for sc, r in zip(scenes, results):
+        if not r["converged"]:
+            log(f"  {sc.name}: the solve did not converge (estimated error {r['error_px']:.3g} "
+                f"px; face error {r['face_error']:.3f})")
+    return E.pool(results)
 
 
 def _fmt(summary: dict) -> str:
@@ -58,7 +63,7 @@ def _fmt(summary: dict) -> str:
 
 def search(scenes, start: dict, params: list[str], rounds: int, log) -> tuple[dict, dict]:
     best = dict(start)
-    best_sum = evaluate(scenes, best)
+    best_sum = evaluate(scenes, best, log)
     best_obj = objective(best_sum)
     log(f"start {best}: {_fmt(best_sum)}; score {best_obj:.4f}")
     steps = {p: (2.0 if p in LOG_FIELDS else LINEAR_STEP) for p in params}
@@ -76,7 +81,7 @@ def search(scenes, start: dict, params: list[str], rounds: int, log) -> tuple[di
                 if p == "line_taper_inner" and trial[p] > trial.get("line_taper_outer", 0.0):
                     continue
                 t0 = time.perf_counter()
-                s = evaluate(scenes, trial)
+                s = evaluate(scenes, trial, log)
                 obj = objective(s)
                 log(f"round {rnd} {p}={trial[p]:.4g}: {_fmt(s)}; score {obj:.4f} "
                     f"({time.perf_counter() - t0:.0f} s)")

@@ -53,20 +53,21 @@ def _fast_full(cfg, fds):
     block = stack_block(cfg, fds, slots, T, F, rows_bucket(fds))
     sol = solve_block(block, identity_start(block), cfg.replace(**_FOLDED))
     X = np.asarray(sol.X, np.float64)[:n]
-    return np.asarray(block.grid, np.float64) + X, bool(sol.ok)
+    return np.asarray(block.grid, np.float64) + X, bool(sol.ok), float(sol.error_px)
 
 
 def solve(cfg, fds, mode: str = "full", lookahead: int = 8, fast: bool = True):
-    """Meshes (N, R, C, 2) of the frame data in `mode`, and whether the solve converged."""
+    """Meshes (N, R, C, 2) of the frame data in `mode`, whether every solve converged, and the
+    largest estimated vertex error, px."""
     if mode == "full" and fast and len(fds) <= FULL_SEGMENT + FULL_MARGIN:
         return _fast_full(cfg, fds)
     sol = solve_meshes(cfg, fds, mode=mode, lookahead=lookahead, past=0)
-    return sol.meshes, bool(sol.converged)
+    return sol.meshes, bool(sol.converged), float(np.max(sol.error_px))
 
 
 def check_fast(cfg, fds, tol: float = 1e-3) -> float:
     """max |fast - full mode| over the vertices, px; raises if it exceeds tol."""
-    a, _ = _fast_full(cfg, fds)
+    a = _fast_full(cfg, fds)[0]
     b = solve_meshes(cfg, fds, mode="full").meshes
     err = float(np.abs(a - b).max())
     if err > tol:
@@ -120,9 +121,9 @@ def run(scene, preset: str = "default", mode: str = "full", lookahead: int = 8,
     cfg = config(scene, preset, **overrides)
     fds = frame_datas(cfg, scene)
     t0 = time.perf_counter()
-    meshes, ok = solve(cfg, fds, mode=mode, lookahead=lookahead, fast=fast)
+    meshes, ok, err = solve(cfg, fds, mode=mode, lookahead=lookahead, fast=fast)
     out = score(scene, meshes)
-    out.update(seconds=time.perf_counter() - t0, converged=ok, meshes=meshes)
+    out.update(seconds=time.perf_counter() - t0, converged=ok, error_px=err, meshes=meshes)
     return out
 
 

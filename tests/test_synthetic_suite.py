@@ -16,7 +16,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def test_detector_box_by_hand():
-    # a 100 x 80 silhouette box at (50, 40) .. (150, 120): 0.55 x 0.65 of it, 0.06 of its height lower
+    # a 100 x 80 silhouette box at (50, 40) .. (150, 120): sw x sh of it, dy of its height lower
     sw, sh, dy = DETECTOR_BOX
     x0, y0, x1, y1 = detector_box((50.0, 40.0, 150.0, 120.0))
     np.testing.assert_allclose([x1 - x0, y1 - y0], [100 * sw, 80 * sh])
@@ -73,9 +73,9 @@ def test_detector_boxes_and_dropped_boxes():
             if sc.dropped[n, k]:
                 assert k not in ids  # dropped on purpose, ground truth kept
         for k, x0, y0, x1, y1 in sc.faces[n]:
-            # the inner face: about 0.55 of the head's width where the frame does not cut it
+            # the inner face: DETECTOR_BOX[0] of the head's width where the frame does not cut it
             if 0 < x0 and x1 < sc.width:
-                assert 0.9 < (x1 - x0) / (2 * 0.55 * sc.head_radius[n, k]) < 1.3
+                assert 0.9 < (x1 - x0) / (2 * DETECTOR_BOX[0] * sc.head_radius[n, k]) < 1.3
 
 
 def test_lines_pass_near_the_heads():

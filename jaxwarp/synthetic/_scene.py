@@ -34,10 +34,12 @@ from ._textures import head_texture
 
 __all__ = ["Scene", "make_scene", "render_scene", "detector_box", "DETECTOR_BOX"]
 
-# A face detector's box (CenterFace) against the head's silhouette box: about 0.55 of its width
-# and 0.65 of its height, centred 0.06 of its height below the silhouette's centre (measured with
-# the shipped CenterFace on rendered heads, bench/perception.py's synthetic heads).
-DETECTOR_BOX = (0.55, 0.65, 0.06)
+# A face detector's box against the head's silhouette box (width, height, offset of the centre
+# down, in units of the silhouette box): the shipped CenterFace on these sphere heads, 126
+# detections over seven textures, 50 - 160 px heads at 1024x768, 105 deg: median 0.68 of the
+# width (0.62 - 0.74 by texture) and 0.79 of the height, centred 0.03 of the height lower. (On
+# heads with hair and shoulders the inner face is a smaller part of the head, about 0.55 x 0.65.)
+DETECTOR_BOX = (0.68, 0.79, 0.03)
 
 
 @dataclass

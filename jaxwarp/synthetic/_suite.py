@@ -168,11 +168,23 @@ def _draw_head(rng: np.random.Generator, r: Ranges, portal: str) -> HeadSpec:
                     ease=bool(rng.integers(0, 2)), portal=portal, drops=tuple(drops))
 
 
-def draw_spec(rng: np.random.Generator, r: Ranges, name: str, seed: int) -> SceneSpec:
-    """A random `SceneSpec` from the ranges `r` (all randomness from `rng`)."""
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+def draw_spec(rng: np.random.Generator, r: Ranges, name: str, seed: int,
+              stratum: int | None = None) -> SceneSpec:
+    """A random `SceneSpec` from the ranges `r` (all randomness from `rng`).
+
+    With `stratum` i the FOV and the head count are spread over their ranges instead of drawn:
+    fov = lo + (hi - lo) frac(1/2 + i g) with g the golden ratio's fraction, heads cycling
+    through lo .. hi, so that a small set covers both (the rest is drawn as before).
+    """
     fov = float(rng.uniform(*r.fov))
     zoom = float(rng.uniform(*r.zoom)) if rng.uniform() < r.zoom_p else 0.0
     count = int(rng.integers(r.heads[0], r.heads[1] + 1))
+    if stratum is not None:
+        fov = r.fov[0] + (r.fov[1] - r.fov[0]) * ((0.5 + stratum * _GOLDEN) % 1.0)
+        count = r.heads[0] + stratum % (r.heads[1] - r.heads[0] + 1)
     heads: list[HeadSpec] = []
     portals = list(rng.permutation(PORTALS))
     for _ in range(count):

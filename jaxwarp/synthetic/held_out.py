@@ -1,9 +1,10 @@
 """The held-out set of the scene suite: the scenes results are reported on, never tuned on.
 
-Its own ranges (`RANGES`, wider than the training set's: wider and narrower FOVs, up to five
-heads, smaller and larger heads, faster motion, more lines near the heads, other textures) and
-its own seed space (`SEED_SPACE`): scene i is drawn with `numpy.random.default_rng([SEED_SPACE,
-i])`. Nothing that tunes a preset may import this module (bench/tune.py imports only
+Its own ranges (`RANGES`: inside the training set's, but drawn toward the hard end: wider FOVs,
+two to five heads, faster, more of them entering or leaving, more zooms, more lines near the
+heads, more dropped boxes and a noisier detector, other face textures) and its own seed space
+(`SEED_SPACE`): scene i is drawn at random with `numpy.random.default_rng([SEED_SPACE, i])`.
+Nothing that tunes a preset may import this module (bench/tune.py imports only
 `jaxwarp.synthetic.training`; a test checks it).
 """
 
@@ -19,11 +20,13 @@ __all__ = ["RANGES", "SEED_SPACE", "COUNT", "spec", "specs", "scene"]
 SEED_SPACE = 2002
 COUNT = 8  # the scenes of the standard held-out set
 RANGES = Ranges(
-    fov=(90.0, 120.0),
+    fov=(96.0, 120.0),
     heads=(2, 5),
-    size=(0.052, 0.26),  # 40 - 200 px across at 1024x768
-    speed=(0.04, 0.3),  # up to 6 px a frame at 480 px high, 24 fps
-    zoom_p=0.5,
+    size=(0.05, 0.26),  # 38 - 200 px across at 1024x768
+    speed=(0.06, 0.3),  # 1.2 - 6 px a frame at 480 px high, 24 fps
+    entering_p=0.45,
+    leaving_p=0.35,
+    zoom_p=0.6,
     zoom=(-0.15, 0.25),
     near_lines=(4, 8),
     far_lines=(2, 6),
