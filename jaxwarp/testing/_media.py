@@ -8,7 +8,8 @@ from typing import Iterator, Sequence
 
 import numpy as np
 
-from ..video import _av, partial_path
+from ..video._common import _av
+from ..video._outputs import commit_partial, partial_path
 
 __all__ = ["tone_clip"]
 
@@ -17,11 +18,12 @@ def tone_clip(path: str, frames: int | Iterator[np.ndarray] | Sequence[np.ndarra
               width: int = 64, height: int = 48, fps: float | Fraction = 30,
               rotation: int = 0, audio_rate: int | None = 16000, audio_codec: str = "aac",
               tone_hz: float = 440.0, codec: str = "libx264", crf: int = 18,
-              preset: str = "medium") -> str:
+              preset: str = "medium", pix_fmt: str | None = None) -> str:
     """Write a small test/demo clip: the given frames (or a moving gradient), a sine-tone audio
     track as long as the video (or none when `audio_rate` is None), and a display rotation.
 
-    The frames are in storage orientation. Streams: `frames` may be an iterator (long clips).
+    The frames are in storage orientation, (H, W, 3) RGB uint8, or uint16 for a high-bit-depth
+    `pix_fmt` (e.g. "yuv420p10le"). Streams: `frames` may be an iterator (long clips).
     """
     av = _av()
     fps = Fraction(fps).limit_denominator(1_000_000)
@@ -47,7 +49,7 @@ def tone_clip(path: str, frames: int | Iterator[np.ndarray] | Sequence[np.ndarra
             opts["x265-params"] = "log-level=error"
         vs = out.add_stream(codec, rate=fps, options=opts)
         vs.width, vs.height = width, height
-        vs.pix_fmt = "yuv420p" if width % 2 == 0 and height % 2 == 0 else "yuv444p"
+        vs.pix_fmt = pix_fmt or ("yuv420p" if width % 2 == 0 and height % 2 == 0 else "yuv444p")
         if rotation:
             vs.set_display_rotation(rotation)
         aus = None
@@ -57,8 +59,11 @@ def tone_clip(path: str, frames: int | Iterator[np.ndarray] | Sequence[np.ndarra
             a_pos = 0
         count = 0
         for img in it:
-            vf = av.VideoFrame.from_ndarray(np.ascontiguousarray(img, dtype=np.uint8),
-                                            format="rgb24")
+            img = np.asarray(img)
+            deep = img.dtype == np.uint16
+            vf = av.VideoFrame.from_ndarray(
+                np.ascontiguousarray(img, dtype=np.uint16 if deep else np.uint8),
+                format="rgb48le" if deep else "rgb24")
             vf.pts = count
             vf.time_base = 1 / fps
             out.mux(vs.encode(vf))
@@ -88,7 +93,7 @@ def tone_clip(path: str, frames: int | Iterator[np.ndarray] | Sequence[np.ndarra
             out.mux(aus.encode(None))
         out.mux(vs.encode(None))
         out.close()
-        os.replace(tmp, path)
+        commit_partial(tmp, path)
     except BaseException:
         try:
             out.close()

@@ -1,0 +1,57 @@
+"""What every video module shares: the errors and warnings, the PyAV import and the extensions."""
+
+from __future__ import annotations
+
+__all__ = [
+    "VideoError",
+    "TruncatedVideoError",
+    "VideoWarning",
+    "IMAGE_EXTENSIONS",
+    "VIDEO_EXTENSIONS",
+]
+
+IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp")
+VIDEO_EXTENSIONS = (".mp4", ".mov", ".m4v", ".mkv", ".avi", ".webm")
+
+
+class VideoError(Exception):
+    """A video or image could not be read or written; the message is one line for the user."""
+
+
+class TruncatedVideoError(VideoError):
+    """A video stream ended before the frame count its container declares.
+
+    Attributes:
+        path: the file.
+        decoded: frames decoded before the stream ended.
+        declared: frames the container's index (or a count of its packets) declares.
+    """
+
+    def __init__(self, path: str, decoded: int, declared: int):
+        self.path, self.decoded, self.declared = path, int(decoded), int(declared)
+        super().__init__(
+            f"{path} ends early: decoded {self.decoded} of the {self.declared} frames its container "
+            f"declares (the file is truncated or damaged); allow a truncated input "
+            f"(allow_truncated=True, --allow-truncated) to keep the {self.decoded} frames")
+
+
+class VideoWarning(UserWarning):
+    """Something about a video the user should know, that does not stop the run (a truncated
+    input that was allowed, a bit depth the encoder cannot keep)."""
+
+
+def _av():
+    try:
+        import av  # noqa: WPS433
+    except ImportError as exc:  # pragma: no cover - av is a hard dependency
+        raise VideoError("PyAV is not installed: pip install av") from exc
+    av.logging.set_level(av.logging.ERROR)
+    return av
+
+
+def _one_line(exc: BaseException) -> str:
+    """An exception's message on one line (the name of its type when it has none); for an
+    `OSError` (PyAV's errors are ones) its reason alone, as the caller names the file."""
+    if isinstance(exc, OSError) and exc.strerror:
+        return " ".join(str(exc.strerror).split())
+    return " ".join(str(exc).split()) or type(exc).__name__
