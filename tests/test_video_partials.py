@@ -16,9 +16,13 @@ from jaxwarp import video as V
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 posix = pytest.mark.skipif(os.name != "posix", reason="process ids are checked with kill(pid, 0)")
 
+# The writer process loads jaxwarp.video alone (not the solver behind jaxwarp's __init__): fast.
 WRITER = """
-import sys, time
+import os, sys, time, types
 import numpy as np
+pkg = types.ModuleType("jaxwarp")
+pkg.__path__ = [os.path.join(os.getcwd(), "jaxwarp")]
+sys.modules["jaxwarp"] = pkg
 from jaxwarp import video as V
 w = V.VideoWriter(sys.argv[1], 32, 32, 10, preset="ultrafast")
 w.write(np.zeros((32, 32, 3), np.uint8))
@@ -31,11 +35,24 @@ def _partials(d):
     return sorted(n for n in os.listdir(d) if ".partial-" in n)
 
 
-def _start_writer(out):
-    p = subprocess.Popen([sys.executable, "-c", WRITER, out], cwd=ROOT, stdout=subprocess.PIPE,
-                         text=True)
-    assert p.stdout.readline().strip() == "ready"
-    return p
+@pytest.fixture(scope="module")
+def writers(tmp_path_factory):
+    """Three processes, each holding a writer open on its own output."""
+    if os.name != "posix":
+        pytest.skip("process ids are checked with kill(pid, 0)")
+    procs = {}
+    for name in ("kill", "term", "live"):
+        out = str(tmp_path_factory.mktemp(name) / "out.mp4")
+        procs[name] = (subprocess.Popen([sys.executable, "-c", WRITER, out], cwd=ROOT,
+                                        stdout=subprocess.PIPE, text=True), out)
+    try:
+        for p, _ in procs.values():
+            assert p.stdout.readline().strip() == "ready"
+        yield procs
+    finally:
+        for p, _ in procs.values():
+            p.kill()
+            p.wait()
 
 
 def _dead_pid():
@@ -61,33 +78,27 @@ def test_partial_name_holds_pid_and_keeps_the_extension(tmp_path):
     assert f"-{os.getpid()}-" in name
 
 
-@posix
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
-def test_killed_run_leaves_a_partial_that_the_next_run_removes(tmp_path, sig):
-    out = str(tmp_path / "out.mp4")
-    p = _start_writer(out)
-    p.send_signal(sig)
+@pytest.mark.parametrize("which, sig", [("kill", "SIGKILL"), ("term", "SIGTERM")])
+def test_killed_run_leaves_a_partial_that_the_next_run_removes(writers, which, sig):
+    p, out = writers[which]
+    d = os.path.dirname(out)
+    p.send_signal(getattr(signal, sig))
     p.wait(timeout=60)
-    left = _partials(tmp_path)
-    assert len(left) == 1 and V.stale_partials(out) == [str(tmp_path / left[0])]
+    left = _partials(d)
+    assert len(left) == 1 and V.stale_partials(out) == [os.path.join(d, left[0])]
     with V.VideoWriter(out, 32, 32, 10, preset="ultrafast") as w:
-        assert len(_partials(tmp_path)) == 1 and left[0] not in _partials(tmp_path)
+        assert len(_partials(d)) == 1 and left[0] not in _partials(d)
         w.write(np.zeros((32, 32, 3), np.uint8))
-    assert os.listdir(tmp_path) == ["out.mp4"]
+    assert os.listdir(d) == ["out.mp4"]
 
 
-@posix
-def test_partial_of_a_live_writer_is_kept(tmp_path):
-    out = str(tmp_path / "out.mp4")
-    p = _start_writer(out)
-    try:
-        theirs = _partials(tmp_path)
-        assert V.stale_partials(out) == []
-        V.write_frames_as_video(out, np.zeros((1, 32, 32, 3), np.uint8), preset="ultrafast")
-        assert _partials(tmp_path) == theirs and os.path.exists(out)
-    finally:
-        p.kill()
-        p.wait()
+def test_partial_of_a_live_writer_is_kept(writers):
+    p, out = writers["live"]
+    d = os.path.dirname(out)
+    theirs = _partials(d)
+    assert len(theirs) == 1 and p.poll() is None and V.stale_partials(out) == []
+    V.write_frames_as_video(out, np.zeros((1, 32, 32, 3), np.uint8), preset="ultrafast")
+    assert _partials(d) == theirs and os.path.exists(out)
 
 
 @posix
