@@ -1,4 +1,8 @@
-"""Line tracking: LSD outside the face regions, forward-backward LK, 2 px / 1 degree rules."""
+"""Line tracking: LSD outside the face regions, forward-backward LK, 2 px / 1 degree rules.
+
+With merging on (the default) the segments of one merged line share an id, so positions are
+compared per id, as the set of that id's segments.
+"""
 
 import cv2
 import numpy as np
@@ -26,6 +30,11 @@ def lengths(seg):
     return np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1])
 
 
+def by_id(seg, ids):
+    """Each id's segments, in the order they were returned."""
+    return {int(i): seg[ids == i] for i in np.unique(ids)}
+
+
 def test_lsd_finds_a_known_edge_in_frame_coordinates():
     img = np.full((H, W), 200, np.uint8)
     img[180:, 100:400] = 40  # a horizontal edge at y = 180 from x = 100 to 400
@@ -42,25 +51,26 @@ def test_static_scene_keeps_ids_and_positions(scene):
     lt = LineTracker()
     frame = view(scene)
     a = lt.update(frame)
-    ids_a = lt.ids.copy()
     assert len(a) >= 10
     assert (lengths(a) >= lt.min_length_for(H, W)).all()
+    a = by_id(a, lt.ids)
     for _ in range(3):
         b = lt.update(frame)
-    kept = np.isin(ids_a, lt.ids)
-    assert kept.mean() > 0.9
-    pos = {i: s for i, s in zip(lt.ids, b)}
-    assert max(np.abs(pos[i] - s).max() for i, s in zip(ids_a[kept], a[kept])) < 0.5
+    b = by_id(b, lt.ids)
+    kept = [i for i in a if i in b]
+    assert len(kept) > 0.9 * len(a)
+    assert all(a[i].shape == b[i].shape for i in kept)
+    assert max(np.abs(b[i] - a[i]).max() for i in kept) < 0.5
 
 
 def test_lines_follow_a_pan(scene):
     lt = LineTracker()
     a = lt.update(view(scene))
-    ids_a = lt.ids.copy()
+    a = by_id(a, lt.ids)
     b = lt.update(view(scene, dx=3.0, dy=-2.0))  # the camera moves: the scene shifts by (-3, +2)
-    pos = {i: s for i, s in zip(lt.ids, b)}
-    moved = np.array([pos[i] - s for i, s in zip(ids_a, a) if i in pos])
-    assert len(moved) > 0.7 * len(a)
+    b = by_id(b, lt.ids)
+    moved = np.concatenate([b[i] - a[i] for i in a if i in b and b[i].shape == a[i].shape])
+    assert len(moved) > 0.7 * sum(len(v) for v in a.values())
     assert np.median(moved[:, [0, 2]]) == pytest.approx(-3.0, abs=0.3)
     assert np.median(moved[:, [1, 3]]) == pytest.approx(2.0, abs=0.3)
 

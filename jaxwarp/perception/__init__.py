@@ -3,13 +3,16 @@
 ``FaceTracker`` detects faces with CenterFace on key frames and carries them with Lucas-Kanade
 flow in between; ``SubjectSegmenter`` runs MediaPipe's selfie segmentation (converted to ONNX)
 and stabilises it with the previous frame; ``LineTracker`` finds LSD segments outside the face
-regions and tracks their end points with forward-backward pyramidal LK. ``Perception`` runs the
-three on a stream, ``perceive`` on a whole clip. The ONNX models ship in ``jaxwarp/models``.
+regions, tracks their end points with forward-backward pyramidal LK and merges collinear
+fragments into long lines with stable ids (``merge_fragments``, ``line_segments``).
+``Perception`` runs the three on a stream, ``perceive`` on a whole clip. The ONNX models ship in
+``jaxwarp/models``.
 """
 
 from ._faces import FaceDetector, box_iou, nms
 from ._frames import as_rgb
 from ._lines import LineTracker, split_outside
+from ._merge import LineFit, fit_lines, line_segments, merge_fragments
 from ._models import MODELS_DIR, ModelFileError, model_path, num_threads, session
 from ._pipeline import Observation, Perception, enlarge_box, face_region, perceive
 from ._segment import SEGMENTATION_MODELS, SubjectSegmenter
@@ -19,6 +22,10 @@ __all__ = [
     "FaceTracker",
     "SubjectSegmenter",
     "LineTracker",
+    "LineFit",
+    "fit_lines",
+    "merge_fragments",
+    "line_segments",
     "Perception",
     "perceive",
     "Observation",

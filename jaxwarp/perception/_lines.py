@@ -1,21 +1,32 @@
-"""Line tracking: LSD segments outside the face regions, end points tracked with pyramidal LK.
+"""Line tracking: LSD segments outside the face regions, end points tracked with pyramidal LK,
+collinear fragments merged into long lines with stable ids.
 
-As in the paper, both end points of every segment are tracked forward and backward; a segment is
-kept while both forward-backward errors are within ``max_fb_error`` (2 px) and its orientation
-changes by at most ``max_angle_change`` (1 degree) between adjacent frames, and dropped
-otherwise. New segments are detected every ``detect_every`` frames, on a grey image downscaled
-so its longer side is at most ``detect_side``, and added where they do not duplicate a tracked
-one.
+As in the paper, both end points of every detected segment (a *fragment*) are tracked forward
+and backward; a fragment is kept while both forward-backward errors are within ``max_fb_error``
+(2 px) and its orientation changes by at most ``max_angle_change`` (1 degree) between adjacent
+frames, and dropped otherwise. New fragments are detected every ``detect_every`` frames, on a
+grey image downscaled so its longer side is at most ``detect_side``, and added where they do not
+duplicate a tracked one.
+
+Every frame the fragments are then merged into lines (``jaxwarp.perception._merge``: collinear
+fragments across small gaps and across heads, one total-least-squares line each), and each
+merged line is emitted as segments lying exactly on its line, so that the line term gives the
+whole line one direction. A merged line keeps its id from frame to frame: it takes the id of the
+previous frame's line that most of its fragments (by length) belonged to, and fragments that
+were on one line stay joined with tolerances widened by ``merge_hold`` (no flicker between
+merged and split).
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
 from ._frames import FlowFrame, as_rgb, lk_forward_backward
+from ._merge import fit_lines, line_segments, merge_fragments, region_integral, touches
 
 __all__ = ["LineTracker", "split_outside"]
 
@@ -29,53 +40,73 @@ def _lengths(seg: np.ndarray) -> np.ndarray:
     return np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1])
 
 
-def split_outside(seg: np.ndarray, exclude: np.ndarray | None, min_length: float) -> tuple[np.ndarray, np.ndarray]:
+def split_outside(seg: np.ndarray, exclude: np.ndarray | None, min_length: float,
+                  integral: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Cut segments (N, 4) where they cross ``exclude`` (H, W) bool and keep the outside pieces.
 
     Returns the pieces (M, 4) at least ``min_length`` long and, for each, the index of the segment
     it came from. Segments are sampled every half pixel or closer; a piece ends at the last sample
-    before the excluded region.
+    before the excluded region. ``integral``: ``cv2.integral`` of ``exclude``, if already computed
+    (it only speeds up finding the segments that cross).
     """
     seg = np.asarray(seg, np.float64).reshape(-1, 4)
     if exclude is None or len(seg) == 0 or not exclude.any():
         keep = _lengths(seg) >= min_length
         return seg[keep], np.nonzero(keep)[0]
+    hit = touches(exclude, seg, integral)  # only these are cut: the same half-pixel samples as below
+    clean = ~hit & (_lengths(seg) >= min_length)
+    k = np.nonzero(hit)[0]
     height, width = exclude.shape
-    n = np.ceil(2.0 * _lengths(seg)).astype(np.int64) + 2
-    owner = np.repeat(np.arange(len(seg)), n)
-    start = np.concatenate([[0], np.cumsum(n)[:-1]])
-    t = (np.arange(owner.size) - start[owner]) / np.maximum(n[owner] - 1, 1)
-    xs = seg[owner, 0] + (seg[owner, 2] - seg[owner, 0]) * t
-    ys = seg[owner, 1] + (seg[owner, 3] - seg[owner, 1]) * t
+    n = np.ceil(2.0 * _lengths(seg[k])).astype(np.int64) + 2
+    owner = np.repeat(np.arange(len(k)), n)
+    start = np.cumsum(n) - n
+    t = (np.arange(owner.size) - start[owner]) / (n[owner] - 1)
+    s = seg[k][owner]
+    xs = s[:, 0] + (s[:, 2] - s[:, 0]) * t
+    ys = s[:, 1] + (s[:, 3] - s[:, 1]) * t
     ix = np.clip(np.floor(xs).astype(np.int64), 0, width - 1)
     iy = np.clip(np.floor(ys).astype(np.int64), 0, height - 1)
-    bad = exclude[iy, ix]
-    hit = np.bincount(owner, weights=bad, minlength=len(seg)) > 0
-    clean = ~hit & (_lengths(seg) >= min_length)
-    pieces: list[np.ndarray] = [seg[clean]]
-    parents: list[np.ndarray] = [np.nonzero(clean)[0]]
-    for k in np.nonzero(hit)[0]:
-        sl = slice(start[k], start[k] + n[k])
-        good = ~bad[sl]
-        edges = np.diff(np.concatenate([[0], good.astype(np.int8), [0]]))
-        a, b = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0] - 1
-        if len(a) == 0:
-            continue
-        p = np.stack([xs[sl][a], ys[sl][a], xs[sl][b], ys[sl][b]], axis=1)
-        p = p[_lengths(p) >= min_length]
-        pieces.append(p)
-        parents.append(np.full(len(p), k, np.int64))
-    return np.concatenate(pieces).reshape(-1, 4), np.concatenate(parents).astype(np.int64)
+    good = ~exclude[iy, ix]
+    first = np.zeros(owner.size, bool)
+    first[start] = True
+    last = np.zeros(owner.size, bool)
+    last[start + n - 1] = True
+    a = np.nonzero(good & (first | ~np.r_[False, good[:-1]]))[0]  # where runs outside begin ...
+    b = np.nonzero(good & (last | ~np.r_[good[1:], False]))[0]  # ... and end, in the same order
+    p = np.stack([xs[a], ys[a], xs[b], ys[b]], axis=1)
+    long = _lengths(p) >= min_length
+    return (np.concatenate([seg[clean], p[long]]).reshape(-1, 4),
+            np.concatenate([np.nonzero(clean)[0], k[owner[a]][long]]).astype(np.int64))
 
 
 @dataclass
 class LineTracker:
     """Streaming line tracker; ``update(frame, exclude=None)`` returns segments (L, 4).
 
-    Rows are x0, y0, x1, y1 in frame pixels. ``min_length`` (pixels; default 4 % of the frame's
-    shorter side) is the shortest segment kept. ``ids`` after an update holds each returned
-    segment's track id, stable while the segment is tracked. ``detector`` is ``"lsd"``
-    (``cv2.createLineSegmentDetector``) or ``"fld"`` (``cv2.ximgproc`` FastLineDetector).
+    Rows are x0, y0, x1, y1 in frame pixels, outside ``exclude``. ``min_length`` (pixels;
+    default 4 % of the frame's shorter side) is the shortest segment returned. ``ids`` after an
+    update holds each returned segment's track id, stable while the line is tracked; with
+    merging it is the id of the merged line the segment lies on (the segments of one line, on
+    either side of a head, share it). ``detector`` is ``"lsd"`` (``cv2.createLineSegmentDetector``)
+    or ``"fld"`` (``cv2.ximgproc`` FastLineDetector). At most ``max_lines`` fragments are tracked
+    (default 300 without merging, 450 with it), the longest first.
+
+    Merging (``merge``, on by default; off returns the tracked fragments themselves with their
+    own ids, as before merging existed): fragments whose directions agree within
+    ``merge_angle`` degrees, whose end points lie within ``merge_offset`` px of their joint line
+    (px of the image LSD runs on, so scaled with ``detect_side``: 1 px at 640x480, 2 px at
+    1024x768 with the default ``detect_side``), and whose gap along it is at most ``merge_gap``
+    px (default 30 % of the frame's shorter side, enough to pass behind a head) form one line
+    (``merge_fragments``). Its covered stretches are returned on its fitted line
+    (``line_segments``): gaps of at most ``bridge_gap`` px (default 10 % of the shorter side) that
+    touch no excluded pixel are bridged, and an end within ``bridge_gap`` of the frame border is
+    extended to it. ``merge_hold`` >= 1 widens the tolerances for fragments that were on one line
+    in the previous frame. With merging, fragments down to ``merge_min_length`` px (default half
+    of ``min_length``) are tracked while they lie on a line at least ``min_length`` long, and a
+    detection replaces the tracked fragments it covers, so lines regain what tracking lost.
+
+    ``fragments`` and ``fragment_ids`` hold the tracked fragments, ``fragment_lines`` the line id
+    of each; ``merge_ms`` is the time the last update spent merging, in milliseconds.
     """
 
     min_length: float | None = None
@@ -83,30 +114,75 @@ class LineTracker:
     detect_side: int = 640
     max_fb_error: float = 2.0
     max_angle_change: float = 1.0
-    max_lines: int = 300
+    max_lines: int | None = None
     detector: str = "lsd"
     duplicate_distance: float = 3.0
     duplicate_angle: float = 3.0
+    merge: bool = True
+    merge_angle: float = 2.0
+    merge_offset: float = 1.0
+    merge_gap: float | None = None
+    bridge_gap: float | None = None
+    merge_hold: float = 1.5
+    merge_min_length: float | None = None
 
     def __post_init__(self) -> None:
         if self.detector not in ("lsd", "fld"):
             raise ValueError(f"detector must be 'lsd' or 'fld', got {self.detector!r}")
+        for name in ("merge_angle", "merge_offset", "merge_gap", "bridge_gap", "merge_min_length"):
+            v = getattr(self, name)
+            if v is not None and not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        if not (np.isfinite(self.merge_hold) and self.merge_hold >= 1.0):
+            raise ValueError(f"merge_hold must be >= 1, got {self.merge_hold!r}")
+        if self.max_lines is not None and (int(self.max_lines) != self.max_lines or self.max_lines < 0):
+            raise ValueError(f"max_lines must be an integer >= 0, got {self.max_lines!r}")
         self._det = None
         self.reset()
 
     def reset(self) -> None:
-        """Forget all tracked segments (ids keep increasing)."""
+        """Forget all tracked lines (ids keep increasing)."""
+        self.fragments = np.zeros((0, 4))
+        self.fragment_ids = np.zeros(0, np.int64)
+        self.fragment_lines = np.zeros(0, np.int64)
         self.lines = np.zeros((0, 4))
         self.ids = np.zeros(0, np.int64)
+        self._line_of: dict[int, int] = {}
+        self.merge_ms = 0.0
         self._prev: FlowFrame | None = None
         self._frame = -1
         self._last_detect = -(10**9)
         if not hasattr(self, "_next_id"):
             self._next_id = 0
+            self._next_line_id = 0
+
+    @property
+    def max_fragments(self) -> int:
+        """The most fragments tracked: ``max_lines``, by default 300, or 450 with merging (which
+        also keeps the short fragments that lie on a line)."""
+        if self.max_lines is not None:
+            return int(self.max_lines)
+        return 450 if self.merge else 300
 
     def min_length_for(self, height: int, width: int) -> float:
         """The shortest segment kept in a frame of this size, in pixels."""
         return float(self.min_length) if self.min_length is not None else 0.04 * min(height, width)
+
+    def fragment_length_for(self, height: int, width: int) -> float:
+        """The shortest fragment tracked: ``min_length``, or with merging ``merge_min_length``
+        (default half of ``min_length``; such short fragments are kept only on a line)."""
+        min_len = self.min_length_for(height, width)
+        if not self.merge:
+            return min_len
+        return float(self.merge_min_length) if self.merge_min_length is not None else 0.5 * min_len
+
+    def merge_gap_for(self, height: int, width: int) -> float:
+        """The longest gap along a line across which fragments are merged, in pixels."""
+        return float(self.merge_gap) if self.merge_gap is not None else 0.3 * min(height, width)
+
+    def bridge_gap_for(self, height: int, width: int) -> float:
+        """The longest gap of a merged line that is bridged in its emitted segments, in pixels."""
+        return float(self.bridge_gap) if self.bridge_gap is not None else 0.1 * min(height, width)
 
     # -- public --------------------------------------------------------------------------------
     def update(self, frame: np.ndarray, exclude: np.ndarray | None = None) -> np.ndarray:
@@ -126,8 +202,8 @@ class LineTracker:
 
     # -- internals -----------------------------------------------------------------------------
     def _flow_points(self) -> np.ndarray:
-        """The points ``_update`` tracks from the previous frame: every segment's end points."""
-        return self.lines.reshape(-1, 2)
+        """The points ``_update`` tracks from the previous frame: every fragment's end points."""
+        return self.fragments.reshape(-1, 2)
 
     def _detect_flow(self, flow: FlowFrame) -> np.ndarray:
         """LSD on the frame, reusing its downscaled grey image when the sizes agree."""
@@ -159,51 +235,119 @@ class LineTracker:
         if self._prev is not None and self._prev.shape != flow.shape:
             self.reset()
         self._frame += 1
+        ii = region_integral(exclude) if exclude is not None else None
         min_len = self.min_length_for(height, width)
-        if self._prev is not None and len(self.lines):
-            self._track(self._prev, flow, min_len, flowed)
+        frag_len = self.fragment_length_for(height, width)
+        if self._prev is not None and len(self.fragments):
+            self._track(self._prev, flow, frag_len, flowed)
         self._prev = flow
-        lines, ids = self.lines, self.ids
-        if len(lines) and exclude is not None:
-            lines, parent = split_outside(lines, exclude, min_len)
+        frags, ids = self.fragments, self.fragment_ids
+        if len(frags) and exclude is not None:
+            frags, parent = split_outside(frags, exclude, frag_len, ii)
             ids = self._split_ids(ids, parent)
         if self._frame - self._last_detect >= self.detect_every:
             self._last_detect = self._frame
-            new, _ = split_outside(self._detect_flow(flow), exclude, min_len)
-            new = self._novel(new, lines)
-            room = max(0, self.max_lines - len(lines))
-            if len(new) > room:
-                new = new[np.argsort(-_lengths(new), kind="stable")[:room]]
-            lines = np.concatenate([lines, new]) if len(lines) else new
-            ids = np.concatenate([ids, np.arange(self._next_id, self._next_id + len(new))])
-            self._next_id += len(new)
-        self.lines, self.ids = lines.reshape(-1, 4), ids.astype(np.int64)
+            new, _ = split_outside(self._detect_flow(flow), exclude, frag_len, ii)
+            if self.merge:
+                frags, ids = self._refresh(new, frags, ids, min(self.duplicate_distance, 2.0 * self._offset(flow)))
+            else:
+                new = self._novel(new, frags)
+                room = max(0, self.max_fragments - len(frags))
+                if len(new) > room:
+                    new = new[np.argsort(-_lengths(new), kind="stable")[:room]]
+                frags = np.concatenate([frags, new]) if len(frags) else new
+                ids = np.concatenate([ids, np.arange(self._next_id, self._next_id + len(new))])
+                self._next_id += len(new)
+        self.fragments, self.fragment_ids = frags.reshape(-1, 4), ids.astype(np.int64)
+        if self.merge:
+            t0 = time.perf_counter()
+            self._merge(flow, exclude, min_len, ii)
+            self.merge_ms = (time.perf_counter() - t0) * 1e3
+        else:
+            self.fragment_lines = self.fragment_ids.copy()
+            self.lines, self.ids = self.fragments.copy(), self.fragment_ids.copy()
         return self.lines.copy()
 
+    def _offset(self, flow: FlowFrame) -> float:
+        """``merge_offset`` in frame pixels: scaled by the size of the pixels LSD ran on."""
+        height, width = flow.shape
+        if flow.side == self.detect_side:
+            return self.merge_offset * max(height, width) / max(flow.small_size)
+        return self.merge_offset * max(1.0, max(height, width) / self.detect_side)
+
+    def _merge(self, flow: FlowFrame, exclude: np.ndarray | None, min_len: float, ii: np.ndarray | None) -> None:
+        """Merge the fragments into lines, give each line its id, and emit its segments."""
+        height, width = flow.shape
+        frags = self.fragments
+        prior = np.array([self._line_of.get(int(i), -1) for i in self.fragment_ids], np.int64)
+        labels = merge_fragments(frags, max_angle=self.merge_angle, max_offset=self._offset(flow),
+                                 max_gap=self.merge_gap_for(height, width), hold=self.merge_hold,
+                                 prior=prior)
+        # short fragments count only on a line: alone (or on a short line) they are dropped
+        if len(frags):
+            fit = fit_lines(frags, labels)
+            short = (fit.extent[:, 1] - fit.extent[:, 0] < min_len)[labels] & (_lengths(frags) < min_len)
+            if short.any():
+                frags, labels, prior = frags[~short], labels[~short], prior[~short]
+                self.fragments, self.fragment_ids = frags, self.fragment_ids[~short]
+                labels = np.unique(labels, return_inverse=True)[1].astype(np.int64).reshape(-1)
+        line_ids = self._line_ids(labels, prior, _lengths(frags))
+        bridge = self.bridge_gap_for(height, width)
+        out, owner = line_segments(frags, labels, exclude, bridge_gap=bridge, min_length=min_len,
+                                   frame=(height, width), border_reach=bridge, integral=ii)
+        if exclude is not None and len(out):
+            out, parent = split_outside(out, exclude, min_len, ii)  # the fitted line may graze a region
+            owner = owner[parent]
+        self.fragment_lines = line_ids[labels] if len(labels) else np.zeros(0, np.int64)
+        self._line_of = dict(zip(self.fragment_ids.tolist(), self.fragment_lines.tolist()))
+        self.lines, self.ids = out.reshape(-1, 4), line_ids[owner].astype(np.int64)
+
+    def _line_ids(self, labels: np.ndarray, prior: np.ndarray, weight: np.ndarray) -> np.ndarray:
+        """Ids of the merged lines: each takes the previous line that most of its fragments (by
+        length) were on, one line per id, the heaviest claims first; the rest get new ids."""
+        n = int(labels.max()) + 1 if len(labels) else 0
+        ids = np.full(n, -1, np.int64)
+        has = prior >= 0
+        if has.any():
+            pair, inv = np.unique(np.stack([labels[has], prior[has]], axis=1), axis=0, return_inverse=True)
+            votes = np.bincount(inv.reshape(-1), weight[has], len(pair))
+            taken: set[int] = set()
+            for k in np.argsort(-votes, kind="stable"):
+                g, old = int(pair[k, 0]), int(pair[k, 1])
+                if ids[g] < 0 and old not in taken:
+                    ids[g] = old
+                    taken.add(old)
+        fresh = ids < 0
+        ids[fresh] = np.arange(self._next_line_id, self._next_line_id + int(fresh.sum()))
+        self._next_line_id += int(fresh.sum())
+        return ids
+
     def _split_ids(self, ids: np.ndarray, parent: np.ndarray) -> np.ndarray:
-        """Ids for split pieces: the first piece of a segment keeps its id, others get new ones."""
+        """Ids for split pieces: the first piece of a fragment keeps its id, others get new ones."""
         out = ids[parent].copy()
         seen: set[int] = set()
         for k, p in enumerate(parent):
             if p in seen:
                 out[k] = self._next_id
                 self._next_id += 1
+                if int(ids[p]) in self._line_of:  # a piece stays on its parent's line
+                    self._line_of[int(out[k])] = self._line_of[int(ids[p])]
             seen.add(int(p))
         return out
 
     def _track(self, prev: FlowFrame, cur: FlowFrame, min_len: float, flowed: tuple | None = None) -> None:
-        """Move end points with forward-backward LK; drop unreliable or rotated segments."""
+        """Move end points with forward-backward LK; drop unreliable or rotated fragments."""
         height, width = cur.shape
         new, err = flowed if flowed is not None else lk_forward_backward(prev, cur, self._flow_points())
         new = new.reshape(-1, 4).astype(np.float64)
         err = err.reshape(-1, 2)
-        dang = np.abs(_angles(new) - _angles(self.lines))
+        dang = np.abs(_angles(new) - _angles(self.fragments))
         dang = np.degrees(np.minimum(dang, np.pi - dang))
         inside = (new[:, [0, 2]] >= 0).all(1) & (new[:, [0, 2]] <= width).all(1)
         inside &= (new[:, [1, 3]] >= 0).all(1) & (new[:, [1, 3]] <= height).all(1)
         keep = (err <= self.max_fb_error).all(1) & (dang <= self.max_angle_change) & inside
         keep &= _lengths(new) >= min_len
-        self.lines, self.ids = new[keep], self.ids[keep]
+        self.fragments, self.fragment_ids = new[keep], self.fragment_ids[keep]
 
     def _novel(self, new: np.ndarray, old: np.ndarray) -> np.ndarray:
         """The detected segments that do not lie on an already tracked segment."""
@@ -223,3 +367,67 @@ class LineTracker:
         dup = (dang <= self.duplicate_angle) & (perp <= self.duplicate_distance)
         dup &= (along >= -0.25 * length[None]) & (along <= 1.25 * length[None])
         return new[~dup.any(1)]
+
+    def _refresh(self, new: np.ndarray, old: np.ndarray, ids: np.ndarray,
+                 dist: float) -> tuple[np.ndarray, np.ndarray]:
+        """Add a detection's fragments to the tracked ones (merging on).
+
+        A detected fragment that lies within a tracked one (directions within
+        ``duplicate_angle``, both ends within ``dist`` px of its line and inside its extent) is a
+        duplicate and dropped; a tracked fragment that lies within a detected one is replaced by
+        it. So tracked lines regain the parts LK lost. A detected fragment that covers or
+        overlaps tracked ones (collinear within ``dist``) starts on the line of the longest of
+        them (the prior of ``merge_fragments``). Directions are compared with their polarity, so
+        the two edges of a thin band never replace each other. At most ``max_lines`` fragments
+        are kept, the longest first.
+        """
+        new = new.reshape(-1, 4)
+        new_ids = np.arange(self._next_id, self._next_id + len(new))
+        self._next_id += len(new)
+        if len(new) and len(old):
+            inside_new, overlap = _relations(new, old, self.duplicate_angle, dist)  # (Nn, No)
+            inside_old = _relations(old, new, self.duplicate_angle, dist)[0].T  # (Nn, No)
+            dup = inside_new.any(1)
+            inside_old &= ~dup[:, None]
+            gone = inside_old.any(0)
+            line = np.array([self._line_of.get(int(i), -1) for i in ids], np.int64)
+            claim = (overlap | inside_old) & (line >= 0)[None, :] & ~dup[:, None]
+            score = np.where(claim, _lengths(old)[None, :], -1.0)
+            best = score.argmax(1)
+            for k in np.nonzero(score.max(1) >= 0)[0]:
+                self._line_of[int(new_ids[k])] = int(line[best[k]])
+            old, ids = old[~gone], ids[~gone]
+            new, new_ids = new[~dup], new_ids[~dup]
+        frags = np.concatenate([old.reshape(-1, 4), new])
+        all_ids = np.concatenate([ids, new_ids]).astype(np.int64)
+        if len(frags) > self.max_fragments:
+            keep = np.sort(np.argsort(-_lengths(frags), kind="stable")[: self.max_fragments])
+            frags, all_ids = frags[keep], all_ids[keep]
+        return frags, all_ids
+
+
+def _relations(a: np.ndarray, b: np.ndarray, max_angle: float, max_dist: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Na, Nb) bool matrices: segment a_i lies *within* segment b_j (directed angles within
+    ``max_angle`` degrees, both ends of a_i within ``max_dist`` px of b_j's line and inside its
+    extent, give or take ``max_dist``), and a_i *overlaps* b_j (the same, but the extents need
+    only intersect)."""
+    ua = a[:, 2:] - a[:, :2]
+    ub = b[:, 2:] - b[:, :2]
+    la = np.maximum(np.linalg.norm(ua, axis=1), 1e-9)
+    lb = np.maximum(np.linalg.norm(ub, axis=1), 1e-9)
+    ua, ub = ua / la[:, None], ub / lb[:, None]
+    i, j = np.nonzero(ua @ ub.T >= np.cos(np.radians(max_angle)))
+    near = np.ones(len(i), bool)
+    t = []
+    for end in (a[i, :2], a[i, 2:]):
+        rel = end - b[j, :2]
+        t.append((rel * ub[j]).sum(1))
+        near &= np.abs(rel[:, 0] * ub[j, 1] - rel[:, 1] * ub[j, 0]) <= max_dist
+    lo, hi = np.minimum(t[0], t[1]), np.maximum(t[0], t[1])
+    inside = near & (lo >= -max_dist) & (hi <= lb[j] + max_dist)
+    cross = near & (hi >= 0) & (lo <= lb[j])
+    within = np.zeros((len(a), len(b)), bool)
+    overlap = np.zeros((len(a), len(b)), bool)
+    within[i[inside], j[inside]] = True
+    overlap[i[cross], j[cross]] = True
+    return within, overlap

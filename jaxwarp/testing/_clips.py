@@ -137,7 +137,7 @@ def astronaut_face() -> FaceTexture:
     """
     from skimage import data  # noqa: PLC0415 - test dependency
 
-    from ._segment import SubjectSegmenter  # noqa: PLC0415
+    from ..perception._segment import SubjectSegmenter  # noqa: PLC0415
 
     img = data.astronaut()
     prob = SubjectSegmenter(model="square", mediapipe_resize=True).probability(img)
