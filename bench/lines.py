@@ -88,6 +88,7 @@ def main() -> int:
     ap.add_argument("--line", default="2048,512,8192", help="lambda_l values (the first is reported as the main one)")
     ap.add_argument("--repeat", type=int, default=3, help="tracker runs per scene for the timings")
     ap.add_argument("--tracker", default="", help="options of the merging tracker, e.g. 'max_lines=450'")
+    ap.add_argument("--cost-only", action="store_true", help="only time the trackers (no solves)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "lines.md"))
     args = ap.parse_args()
     weights = [float(v) for v in args.line.split(",")]
@@ -105,7 +106,7 @@ def main() -> int:
             merged, merged_ms, merge_ms = track(sc, regions, args.repeat, **options)
             cost.append((size, seed, float(frag_ms.mean()), float(merged_ms.mean()), float(merge_ms.mean())))
             sets = {"true": sc.lines, "fragments": frag, "merged": merged}
-            for lam in weights:
+            for lam in [] if args.cost_only else weights:
                 for name, lines in sets.items():
                     t = time.perf_counter()
                     res = jaxwarp.correct_video(sc.frames, sc.focal, faces=sc.faces, masks=sc.masks,
@@ -122,6 +123,8 @@ def main() -> int:
                           f"wobble {row['wobble']:.3f} ({row['seconds']:.0f} s)", flush=True)
     load1 = os.getloadavg()[0]
 
+    if args.cost_only:
+        weights = []
     out = [f"# bench/lines.py {' '.join(f'--{k} {v}' for k, v in vars(args).items() if k != 'out')}", "",
            f"commit {commit}; {len(seeds)} seed(s) x {args.frames} frames, {args.heads} heads moving to the "
            f"corners, 105 deg; true faces and masks; `full` mode, default preset; load {load0:.1f} at the "
@@ -137,8 +140,9 @@ def main() -> int:
             out.append(f"| {size} | {lam:g} | {b['true']:.3f} | {b['fragments']:.3f} | **{b['merged']:.3f}** | "
                        f"{d:+.3f} ({'met' if d <= TARGET else 'MISSED'}) | "
                        f"{f['true']:.3f} / {f['fragments']:.3f} / {f['merged']:.3f} |")
-    worst = max(r["bend"] - t["bend"] for r in rows if r["lines"] == "merged"
-                for t in rows if t["lines"] == "true" and (t["size"], t["seed"], t["line"]) == (r["size"], r["seed"], r["line"]))
+    worst = max((r["bend"] - t["bend"] for r in rows if r["lines"] == "merged"
+                 for t in rows if t["lines"] == "true" and (t["size"], t["seed"], t["line"]) == (r["size"], r["seed"], r["line"])),
+                default=float("nan"))
     out += ["", f"Target: merged within {TARGET} px of true (per scene, worst: {worst:+.3f}, "
             f"{'met' if worst <= TARGET else 'MISSED'}).", "",
             "## Per scene", "",

@@ -6,8 +6,9 @@ to a 100-degree perspective frame) at 640x480, 1024x768 and 1920x1080, runs
 ``jaxwarp.perception.Perception`` on them, and prints
 
 - amortised ms per frame for face detection, face tracking, segmentation, and line detection
-  plus tracking (the detector runs on key frames only; its cost is spread over all frames), each
-  frame's time being the least over ``--repeat`` identical runs;
+  plus tracking and merging (the detector runs on key frames only; its cost is spread over all
+  frames), each frame's time being the least over ``--repeat`` identical runs, and the part of
+  the lines' time spent merging collinear fragments (``LineTracker.merge_ms``);
 - the detector's own cost per call and LSD's per call;
 - face recall over visible faces at least ``--min-face`` px across (IoU >= 0.4 with the true box),
   false faces per 100 frames (reported boxes overlapping no true face), and id switches.
@@ -119,7 +120,7 @@ def run_size(height: int, width: int, n: int, min_face: float, every_frame: bool
             for k, frame in enumerate(frames):
                 obs = p.process(frame)
                 faces.append(obs.faces)
-                for stage, v in p.timings.items():
+                for stage, v in {**p.timings, "line_merge": p.line_tracker.merge_ms}.items():
                     best[k][stage] = min(best[k].get(stage, np.inf), v)
                 detected[k] = p.face_tracker.detected_last
         for k in range(len(frames)):
@@ -174,7 +175,8 @@ def main(argv: list[str] | None = None) -> int:
         results.append(r)
         ms = r["ms_per_frame"]
         print(f"{r['size']}: ms/frame  detection {ms['face_detection']:.1f}  tracking {ms['face_tracking']:.1f}  "
-              f"segmentation {ms['segmentation']:.1f}  lines {ms['lines']:.1f}  |  faces+masks "
+              f"segmentation {ms['segmentation']:.1f}  lines {ms['lines']:.1f} (of which merging "
+              f"{ms['line_merge']:.1f})  |  faces+masks "
               f"{ms['faces_and_masks']:.1f}  |  detector {r['detector_ms_per_call']:.1f} ms/call on "
               f"{100 * r['detector_calls_per_frame']:.0f}% of frames, LSD {r['lsd_ms_per_call']:.1f} ms/call")
         for name, c in r["clips"].items():

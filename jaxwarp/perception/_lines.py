@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 
 from ._frames import FlowFrame, as_rgb, lk_forward_backward
-from ._merge import fit_lines, line_segments, merge_fragments, region_integral, touches
+from ._merge import candidate_pairs, fit_lines, line_segments, merge_fragments, region_integral, touches
 
 __all__ = ["LineTracker", "split_outside"]
 
@@ -309,11 +309,12 @@ class LineTracker:
         ids = np.full(n, -1, np.int64)
         has = prior >= 0
         if has.any():
-            pair, inv = np.unique(np.stack([labels[has], prior[has]], axis=1), axis=0, return_inverse=True)
-            votes = np.bincount(inv.reshape(-1), weight[has], len(pair))
+            span = int(prior.max()) + 1
+            key, inv = np.unique(labels[has] * span + prior[has], return_inverse=True)
+            votes = np.bincount(inv.reshape(-1), weight[has], len(key))
             taken: set[int] = set()
             for k in np.argsort(-votes, kind="stable"):
-                g, old = int(pair[k, 0]), int(pair[k, 1])
+                g, old = int(key[k] // span), int(key[k] % span)
                 if ids[g] < 0 and old not in taken:
                     ids[g] = old
                     taken.add(old)
@@ -385,8 +386,7 @@ class LineTracker:
         new_ids = np.arange(self._next_id, self._next_id + len(new))
         self._next_id += len(new)
         if len(new) and len(old):
-            inside_new, overlap = _relations(new, old, self.duplicate_angle, dist)  # (Nn, No)
-            inside_old = _relations(old, new, self.duplicate_angle, dist)[0].T  # (Nn, No)
+            inside_new, inside_old, overlap = _relations(new, old, self.duplicate_angle, dist)  # (Nn, No)
             dup = inside_new.any(1)
             inside_old &= ~dup[:, None]
             gone = inside_old.any(0)
@@ -406,28 +406,41 @@ class LineTracker:
         return frags, all_ids
 
 
-def _relations(a: np.ndarray, b: np.ndarray, max_angle: float, max_dist: float) -> tuple[np.ndarray, np.ndarray]:
-    """(Na, Nb) bool matrices: segment a_i lies *within* segment b_j (directed angles within
-    ``max_angle`` degrees, both ends of a_i within ``max_dist`` px of b_j's line and inside its
-    extent, give or take ``max_dist``), and a_i *overlaps* b_j (the same, but the extents need
-    only intersect)."""
-    ua = a[:, 2:] - a[:, :2]
-    ub = b[:, 2:] - b[:, :2]
-    la = np.maximum(np.linalg.norm(ua, axis=1), 1e-9)
-    lb = np.maximum(np.linalg.norm(ub, axis=1), 1e-9)
-    ua, ub = ua / la[:, None], ub / lb[:, None]
-    i, j = np.nonzero(ua @ ub.T >= np.cos(np.radians(max_angle)))
-    near = np.ones(len(i), bool)
-    t = []
-    for end in (a[i, :2], a[i, 2:]):
-        rel = end - b[j, :2]
-        t.append((rel * ub[j]).sum(1))
-        near &= np.abs(rel[:, 0] * ub[j, 1] - rel[:, 1] * ub[j, 0]) <= max_dist
-    lo, hi = np.minimum(t[0], t[1]), np.maximum(t[0], t[1])
-    inside = near & (lo >= -max_dist) & (hi <= lb[j] + max_dist)
-    cross = near & (hi >= 0) & (lo <= lb[j])
+def _relations(a: np.ndarray, b: np.ndarray, max_angle: float, max_dist: float):
+    """Segment a_i lies *within* segment b_j (directed angles within ``max_angle`` degrees, both
+    ends of a_i within ``max_dist`` px of b_j's line and inside its extent, give or take
+    ``max_dist``), b_j within a_i, and a_i *overlaps* b_j (the same, but the extents need only
+    intersect). Returns three (Na, Nb) bool matrices; the candidates come from
+    ``candidate_pairs``, not from all Na x Nb pairs."""
     within = np.zeros((len(a), len(b)), bool)
+    contains = np.zeros((len(a), len(b)), bool)
     overlap = np.zeros((len(a), len(b)), bool)
-    within[i[inside], j[inside]] = True
-    overlap[i[cross], j[cross]] = True
-    return within, overlap
+    i, j = candidate_pairs(np.concatenate([a, b]), max_angle, max_dist)
+    cross = (i < len(a)) & (j >= len(a))
+    i, j = i[cross], j[cross] - len(a)
+    if len(i) == 0:
+        return within, contains, overlap
+    ua, ub = a[i, 2:] - a[i, :2], b[j, 2:] - b[j, :2]
+    la, lb = np.maximum(np.hypot(ua[:, 0], ua[:, 1]), 1e-9), np.maximum(np.hypot(ub[:, 0], ub[:, 1]), 1e-9)
+    ua, ub = ua / la[:, None], ub / lb[:, None]
+    same = (ua * ub).sum(1) >= np.cos(np.radians(max_angle))
+
+    def inside(p, q, lq, uq):
+        """Both ends of p on q's line within max_dist; positions along q."""
+        near = np.ones(len(p), bool)
+        t = []
+        for end in (p[:, :2], p[:, 2:]):
+            rel = end - q[:, :2]
+            t.append((rel * uq).sum(1))
+            near &= np.abs(rel[:, 0] * uq[:, 1] - rel[:, 1] * uq[:, 0]) <= max_dist
+        return near, np.minimum(t[0], t[1]), np.maximum(t[0], t[1])
+
+    near, lo, hi = inside(a[i], b[j], lb, ub)
+    w_in = same & near & (lo >= -max_dist) & (hi <= lb + max_dist)
+    w_ov = same & near & (hi >= 0) & (lo <= lb)
+    near2, lo2, hi2 = inside(b[j], a[i], la, ua)
+    c_in = same & near2 & (lo2 >= -max_dist) & (hi2 <= la + max_dist)
+    within[i[w_in], j[w_in]] = True
+    contains[i[c_in], j[c_in]] = True
+    overlap[i[w_ov], j[w_ov]] = True
+    return within, contains, overlap

@@ -21,19 +21,24 @@ is its own fit.
 - their directions agree within ``max_angle`` degrees, as *directed* segments: LSD orients each
   segment by its gradient, so the two edges of a thin dark band (opposite directions, a few px
   apart) are never joined;
-- every one of their four end points lies within ``max_offset`` px of the pair's fit;
+- every one of their four end points lies within ``max_offset`` px of the pair's fit, and the
+  fit's direction is within ``max_angle`` of both fragments';
 - the gap between them along the pair's line is at most ``max_gap`` px (overlap is no gap).
 
-Joins are closed transitively (connected components), so a line broken into many pieces, or
-behind a head, becomes one group. Each group is then fitted and checked: when an end point of a
-member lies farther than ``hold * max_offset`` from the group's line (a chain that bends, or two
-lines crossing at an angle below ``max_angle``), the group is split again greedily, longest
-fragment first, each fragment joining the sub-line it fits best or starting a new one.
+Candidate pairs come from a grid over (direction, offset from the fragments' centre), so the
+work grows with the pairs that could join, not with N^2. Joins are closed transitively
+(connected components), so a line broken into many pieces, or behind a head, becomes one group.
+Each group is then fitted and checked: when an end point of a member lies farther than
+``max_offset`` from the group's line (a chain that bends, two parallel lines joined by distant
+fragments, two lines crossing at an angle below ``max_angle``), the group is split again
+greedily, longest fragment first, each fragment joining the sub-line it fits best or starting a
+new one.
 
 **Hysteresis.** ``prior`` gives each fragment the group (line id) it belonged to in the previous
 frame, or -1. Two fragments that were on one line keep being joined with the tolerances
-(angle, offset and gap) widened by ``hold``, so a line does not flicker between merged and split
-when a fragment's offset hovers near ``max_offset``.
+(angle, offset and gap) widened by ``hold``, and a group whose old fragments were all on one
+line is checked against ``hold * max_offset``, so a line does not flicker between merged and
+split when a fragment's offset hovers near ``max_offset``.
 
 **What the solve gets** (``line_segments``): for each group, its fragments are projected onto the
 fitted line, and their union along it is emitted as segments lying exactly on that line, so every
@@ -42,7 +47,7 @@ pieces are chained quad to quad. A gap between two covered stretches is bridged 
 ``bridge_gap`` px long and touches no excluded pixel; gaps over the excluded face regions are left
 out, as the paper's line tracking does ("Our line tracking excludes the facial regions"), so the
 stretches on either side of a head are two segments of one line (one direction, no residual
-inside the face region).
+inside the face region). An end near the frame border is extended to it (``border_reach``).
 """
 
 from __future__ import annotations
@@ -255,6 +260,30 @@ def _pairs(theta: np.ndarray, rho: np.ndarray, width: float, rho_cell: float, al
     return np.minimum(i, j)[keep], np.maximum(i, j)[keep]
 
 
+def candidate_pairs(segments: np.ndarray, max_angle: float, max_offset: float,
+                    prior: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs i < j of segments (N, 4) that may lie on one line, without an N x N matrix.
+
+    Every pair whose directed angles differ by at most ``max_angle`` degrees and whose offsets
+    (from the segments' centroid, along each one's normal) differ by at most ``2 * max_offset``
+    plus (distance from the centroid) x sin(max_angle) is in the output (with a few more, and
+    some pairs twice). See ``_pairs``.
+    """
+    seg = np.asarray(segments, np.float64).reshape(-1, 4)
+    n = len(seg)
+    if n < 2:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    pr = np.full(n, -1, np.int64) if prior is None else np.asarray(prior, np.int64)
+    d = seg[:, 2:] - seg[:, :2]
+    u = d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
+    rel = 0.5 * (seg[:, :2] + seg[:, 2:])
+    rel = rel - rel.mean(0)
+    rho = rel[:, 1] * u[:, 0] - rel[:, 0] * u[:, 1]
+    reach = float(np.hypot(rel[:, 0], rel[:, 1]).max())
+    cell = 2.0 * max_offset + reach * np.sin(np.radians(max_angle)) + 1e-9
+    return _pairs(np.arctan2(u[:, 1], u[:, 0]), rho, np.radians(max_angle), cell, (rel * u).sum(1), pr)
+
+
 def merge_fragments(segments: np.ndarray, *, max_angle: float = 2.0, max_offset: float = 1.0,
                     max_gap: float = 120.0, hold: float = 1.5,
                     prior: np.ndarray | None = None) -> np.ndarray:
@@ -276,15 +305,7 @@ def merge_fragments(segments: np.ndarray, *, max_angle: float = 2.0, max_offset:
         return np.zeros(0, np.int64)
     w, m, own = _moments(seg)
     u = (seg[:, 2:] - seg[:, :2]) / np.where(w > 0, w, 1.0)[:, None]
-    theta = np.arctan2(u[:, 1], u[:, 0])
-    # offsets about the fragments' centre: a line's fragments differ in rho by their offsets and
-    # by (distance from the centre) x (the angle between them)
-    c0 = m.mean(0)
-    rel0 = m - c0
-    rho = rel0[:, 1] * u[:, 0] - rel0[:, 0] * u[:, 1]
-    reach = float(np.hypot(rel0[:, 0], rel0[:, 1]).max())
-    rho_cell = 2.0 * hold * max_offset + reach * np.sin(np.radians(max_angle)) + 1e-9
-    i, j = _pairs(theta, rho, np.radians(max_angle), rho_cell, (rel0 * u).sum(1), pr)
+    i, j = candidate_pairs(seg, max_angle, hold * max_offset, pr)
     i, j = i[(w[i] > 0) & (w[j] > 0)], j[(w[i] > 0) & (w[j] > 0)]
     same = (pr[i] == pr[j]) & (pr[i] >= 0)
     f = np.where(same, hold, 1.0)
@@ -360,10 +381,10 @@ def line_segments(segments: np.ndarray, labels: np.ndarray, exclude: np.ndarray 
     lab_s, lo_s, hi_s = lab[order], lo[order], hi[order]
     # running union per group: a new stretch starts where a fragment begins after the running end
     start = np.r_[True, lab_s[1:] != lab_s[:-1]]
-    run_hi = hi_s.copy()
-    for k in range(1, len(run_hi)):
-        if not start[k]:
-            run_hi[k] = max(run_hi[k], run_hi[k - 1])
+    # the running end of each group's union: a running max, lifted group by group so that
+    # groups (sorted) do not mix
+    lift = 2.0 * float(np.abs(hi_s).max()) + 1.0
+    run_hi = np.maximum.accumulate(hi_s + lab_s * lift) - lab_s * lift
     prev_hi = np.r_[-np.inf, run_hi[:-1]]
     gap = np.where(start, np.inf, lo_s - prev_hi)
     new = start | (gap > 0)
