@@ -104,7 +104,8 @@ def main() -> int:
             regions = [face_region(sc.faces[n], sc.masks[n], cfg.face_expand) for n in range(sc.n_frames)]
             frag, frag_ms, _ = track(sc, regions, args.repeat, merge=False)
             merged, merged_ms, merge_ms = track(sc, regions, args.repeat, **options)
-            cost.append((size, seed, float(frag_ms.mean()), float(merged_ms.mean()), float(merge_ms.mean())))
+            cost.append((size, seed, float(frag_ms.mean()), float(merged_ms.mean()), float(merge_ms.mean()),
+                         describe(frag), describe(merged)))
             sets = {"true": sc.lines, "fragments": frag, "merged": merged}
             for lam in [] if args.cost_only else weights:
                 for name, lines in sets.items():
@@ -152,10 +153,12 @@ def main() -> int:
         out.append(f"| {r['size']} | {r['seed']} | {r['line']:g} | {r['lines']} | {r['segments']:.0f} | "
                    f"{r['median_length']:.0f} | {r['length']:.0f} | {r['bend']:.3f} | {r['bend_max']:.3f} | "
                    f"{r['face']:.3f} | {r['wobble']:.3f} |")
-    out += ["", "## Cost (ms per frame, the least of the repeats; loaded machine: compare the ratio)", "",
-            "| size | seed | tracker, fragments | tracker, merged | ratio | merging step |", "|---|---|---|---|---|---|"]
-    for size, seed, a, b, m in cost:
-        out.append(f"| {size} | {seed} | {a:.2f} | {b:.2f} | {b / a:.2f} | {m:.2f} |")
+    out += ["", "## Cost (ms per frame, the least of the repeats; on a loaded machine compare the ratio)", "",
+            "| size | seed | fragments: segments/frame, median px | merged: segments/frame, median px | "
+            "tracker ms, fragments | tracker ms, merged | ratio | merging step ms |", "|---|---|---|---|---|---|---|---|"]
+    for size, seed, a, b, m, df, dm in cost:
+        out.append(f"| {size} | {seed} | {df['segments']:.0f}, {df['median_length']:.0f} | "
+                   f"{dm['segments']:.0f}, {dm['median_length']:.0f} | {a:.2f} | {b:.2f} | {b / a:.2f} | {m:.2f} |")
     text = "\n".join(out) + "\n"
     print(text)
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
