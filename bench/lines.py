@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 
 import numpy as np
@@ -74,8 +75,10 @@ def track(scene, regions, repeat: int, **options) -> tuple[list[np.ndarray], np.
 
 def describe(lines: list[np.ndarray]) -> dict:
     seg = np.concatenate([np.asarray(x).reshape(-1, 4) for x in lines])
-    length = np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1])
-    return {"segments": len(seg) / len(lines), "median_length": float(np.median(length)) if len(seg) else 0.0,
+    length = np.sort(np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]))
+    # the length-weighted median: half of all line length lies in segments at least this long
+    half = np.searchsorted(np.cumsum(length), 0.5 * length.sum()) if len(seg) else 0
+    return {"segments": len(seg) / len(lines), "median_length": float(length[half]) if len(seg) else 0.0,
             "length": float(length.sum()) / len(lines)}
 
 
@@ -108,13 +111,16 @@ def main() -> int:
                          describe(frag), describe(merged)))
             sets = {"true": sc.lines, "fragments": frag, "merged": merged}
             for lam in [] if args.cost_only else weights:
-                for name, lines in sets.items():
+                runs = [(name, lines, lam) for name, lines in sets.items()]
+                if lam == weights[0]:  # LSD sees both edges of a painted line: twice the true length
+                    runs.append(("true, 2 lambda_l", sc.lines, 2 * lam))
+                for name, lines, weight in runs:
                     t = time.perf_counter()
                     res = jaxwarp.correct_video(sc.frames, sc.focal, faces=sc.faces, masks=sc.masks,
-                                                lines=lines, line=lam)
+                                                lines=lines, line=weight)
                     ev = metrics.evaluate(res.meshes, sc)
                     lb = ev["details"]["line_bend"]
-                    row = dict(size=size, seed=seed, line=lam, lines=name, **describe(lines),
+                    row = dict(size=size, seed=seed, line=weight, lines=name, **describe(lines),
                                bend=ev["line_bend"], bend_max=lb["max"], face=ev["face_error"],
                                wobble=ev["wobble"], seconds=time.perf_counter() - t)
                     rows.append(row)
@@ -126,35 +132,49 @@ def main() -> int:
 
     if args.cost_only:
         weights = []
-    out = [f"# bench/lines.py {' '.join(f'--{k} {v}' for k, v in vars(args).items() if k != 'out')}", "",
+    out = [f"# python -m bench.lines {' '.join(sys.argv[1:])}".rstrip(), "",
            f"commit {commit}; {len(seeds)} seed(s) x {args.frames} frames, {args.heads} heads moving to the "
            f"corners, 105 deg; true faces and masks; `full` mode, default preset; load {load0:.1f} at the "
            f"start, {load1:.1f} at the end.", "",
            "## Line bend (mean over seeds; p95 over lines and frames, px)", "",
-           "| size | lambda_l | true | fragments | merged | merged - true | face error true / fragments / merged |",
-           "|---|---|---|---|---|---|---|"]
+           "| size | lambda_l | true | fragments | merged | merged - true | face error true / fragments / merged "
+           "| wobble p99 true / fragments / merged |",
+           "|---|---|---|---|---|---|---|---|"]
     for size in args.sizes.split(","):
         for lam in weights:
-            b = {k: np.mean([r["bend"] for r in summary[(size, lam, k)]]) for k in ("true", "fragments", "merged")}
-            f = {k: np.mean([r["face"] for r in summary[(size, lam, k)]]) for k in ("true", "fragments", "merged")}
+            names = ("true", "fragments", "merged")
+            b = {k: np.mean([r["bend"] for r in summary[(size, lam, k)]]) for k in names}
+            f = {k: np.mean([r["face"] for r in summary[(size, lam, k)]]) for k in names}
+            wb = {k: np.mean([r["wobble"] for r in summary[(size, lam, k)]]) for k in names}
             d = b["merged"] - b["true"]
             out.append(f"| {size} | {lam:g} | {b['true']:.3f} | {b['fragments']:.3f} | **{b['merged']:.3f}** | "
                        f"{d:+.3f} ({'met' if d <= TARGET else 'MISSED'}) | "
-                       f"{f['true']:.3f} / {f['fragments']:.3f} / {f['merged']:.3f} |")
+                       + " / ".join(f"{f[k]:.3f}" for k in names) + " | "
+                       + " / ".join(f"{wb[k]:.3f}" for k in names) + " |")
+    if weights:
+        lam = weights[0]
+        out += ["", f"The merged lines hold both edges of each painted line, about twice the true lines' length: "
+                f"against the true lines at 2 lambda_l = {2 * lam:g} (mean over seeds: bend p95, face error, wobble p99):", "",
+                "| size | true, 2 lambda_l | merged |", "|---|---|---|"]
+        for size in args.sizes.split(","):
+            t2, mg = summary[(size, lam, "true, 2 lambda_l")], summary[(size, lam, "merged")]
+            out.append(f"| {size} | " + " | ".join(
+                f"{np.mean([r['bend'] for r in g]):.3f}, {np.mean([r['face'] for r in g]):.3f}, "
+                f"{np.mean([r['wobble'] for r in g]):.3f}" for g in (t2, mg)) + " |")
     worst = max((r["bend"] - t["bend"] for r in rows if r["lines"] == "merged"
                  for t in rows if t["lines"] == "true" and (t["size"], t["seed"], t["line"]) == (r["size"], r["seed"], r["line"])),
                 default=float("nan"))
     out += ["", f"Target: merged within {TARGET} px of true (per scene, worst: {worst:+.3f}, "
             f"{'met' if worst <= TARGET else 'MISSED'}).", "",
             "## Per scene", "",
-            "| size | seed | lambda_l | lines | segments/frame | median length px | length px/frame | bend p95 | bend max | face error | wobble p99 |",
+            "| size | seed | lambda_l | lines | segments/frame | length-weighted median length px | length px/frame | bend p95 | bend max | face error | wobble p99 |",
             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         out.append(f"| {r['size']} | {r['seed']} | {r['line']:g} | {r['lines']} | {r['segments']:.0f} | "
                    f"{r['median_length']:.0f} | {r['length']:.0f} | {r['bend']:.3f} | {r['bend_max']:.3f} | "
                    f"{r['face']:.3f} | {r['wobble']:.3f} |")
     out += ["", "## Cost (ms per frame, the least of the repeats; on a loaded machine compare the ratio)", "",
-            "| size | seed | fragments: segments/frame, median px | merged: segments/frame, median px | "
+            "| size | seed | fragments: segments/frame, weighted median px | merged: segments/frame, weighted median px | "
             "tracker ms, fragments | tracker ms, merged | ratio | merging step ms |", "|---|---|---|---|---|---|---|---|"]
     for size, seed, a, b, m, df, dm in cost:
         out.append(f"| {size} | {seed} | {df['segments']:.0f}, {df['median_length']:.0f} | "
