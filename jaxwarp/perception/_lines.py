@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 
 from ._frames import FlowFrame, as_rgb, lk_forward_backward
-from ._merge import candidate_pairs, fit_lines, line_segments, merge_fragments, region_integral, touches
+from ._merge import candidate_pairs, fit_lines, line_segments, merge_fragments, near_region, region_integral
 
 __all__ = ["LineTracker", "split_outside"]
 
@@ -53,9 +53,7 @@ def split_outside(seg: np.ndarray, exclude: np.ndarray | None, min_length: float
     if exclude is None or len(seg) == 0 or not exclude.any():
         keep = _lengths(seg) >= min_length
         return seg[keep], np.nonzero(keep)[0]
-    hit = touches(exclude, seg, integral)  # only these are cut: the same half-pixel samples as below
-    clean = ~hit & (_lengths(seg) >= min_length)
-    k = np.nonzero(hit)[0]
+    k = np.nonzero(near_region(exclude, seg, integral)[0])[0]  # the others cannot cross
     height, width = exclude.shape
     n = np.ceil(2.0 * _lengths(seg[k])).astype(np.int64) + 2
     owner = np.repeat(np.arange(len(k)), n)
@@ -67,6 +65,11 @@ def split_outside(seg: np.ndarray, exclude: np.ndarray | None, min_length: float
     ix = np.clip(np.floor(xs).astype(np.int64), 0, width - 1)
     iy = np.clip(np.floor(ys).astype(np.int64), 0, height - 1)
     good = ~exclude[iy, ix]
+    crossed = np.bincount(owner, ~good, len(k)) > 0
+    hit = np.zeros(len(seg), bool)
+    hit[k[crossed]] = True
+    clean = ~hit & (_lengths(seg) >= min_length)
+    good &= crossed[owner]  # runs only on the segments that cross
     first = np.zeros(owner.size, bool)
     first[start] = True
     last = np.zeros(owner.size, bool)

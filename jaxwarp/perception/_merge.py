@@ -57,7 +57,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["LineFit", "fit_lines", "merge_fragments", "line_segments", "touches", "region_integral"]
+__all__ = ["LineFit", "fit_lines", "merge_fragments", "line_segments", "touches", "near_region", "region_integral"]
 
 
 @dataclass(frozen=True)
@@ -440,33 +440,57 @@ def region_integral(exclude: np.ndarray) -> np.ndarray:
     return cv2.integral(np.asarray(exclude, np.uint8))
 
 
+def _boxes_hit(ii: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Whether the bounding box of each segment (K, 4) holds a pixel of the integral image's mask."""
+    height, width = ii.shape[0] - 1, ii.shape[1] - 1
+    x0 = np.clip(np.floor(np.minimum(s[:, 0], s[:, 2])), 0, width - 1).astype(np.int64)
+    x1 = np.clip(np.floor(np.maximum(s[:, 0], s[:, 2])), 0, width - 1).astype(np.int64) + 1
+    y0 = np.clip(np.floor(np.minimum(s[:, 1], s[:, 3])), 0, height - 1).astype(np.int64)
+    y1 = np.clip(np.floor(np.maximum(s[:, 1], s[:, 3])), 0, height - 1).astype(np.int64) + 1
+    return (ii[y1, x1] - ii[y0, x1] - ii[y1, x0] + ii[y0, x0]) > 0
+
+
+def near_region(exclude: np.ndarray, segments: np.ndarray, integral: np.ndarray | None = None,
+                piece: float = 16.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The segments (K, 4) that may pass over an ``exclude`` pixel, cheaply: those with a piece
+    (at most ``piece`` px long) whose bounding box holds one (an integral-image lookup).
+
+    Returns (candidates (K,) bool, the hit pieces (P, 4), the segment of each (P,)).
+    """
+    seg = np.asarray(segments, np.float64).reshape(-1, 4)
+    ii = region_integral(exclude) if integral is None else integral
+    k = np.nonzero(_boxes_hit(ii, seg))[0]
+    n = np.maximum(np.ceil(np.hypot(seg[k, 2] - seg[k, 0], seg[k, 3] - seg[k, 1]) / piece), 1).astype(np.int64)
+    owner = np.repeat(k, n)
+    part = (np.arange(owner.size) - np.repeat(np.cumsum(n) - n, n)).astype(np.float64)
+    nn = np.repeat(n, n).astype(np.float64)
+    a, d = seg[owner, :2], seg[owner, 2:] - seg[owner, :2]
+    pieces = np.concatenate([a + (part / nn)[:, None] * d, a + ((part + 1) / nn)[:, None] * d], axis=1)
+    hit = _boxes_hit(ii, pieces)
+    cand = np.zeros(len(seg), bool)
+    cand[owner[hit]] = True
+    return cand, pieces[hit], owner[hit]
+
+
 def touches(exclude: np.ndarray | None, segments: np.ndarray, integral: np.ndarray | None = None) -> np.ndarray:
     """(K,) bool: whether each segment (K, 4) passes over an ``exclude`` (H, W) pixel.
 
-    Points are sampled every half pixel or closer, clipped to the frame. Only segments whose
-    bounding box holds an excluded pixel are sampled; ``integral`` is ``region_integral(exclude)``
-    if already computed.
+    Points are sampled every half pixel or closer, clipped to the frame, on the pieces that
+    ``near_region`` finds; ``integral`` is ``region_integral(exclude)`` if already computed.
     """
     seg = np.asarray(segments, np.float64).reshape(-1, 4)
     out = np.zeros(len(seg), bool)
     if exclude is None or len(seg) == 0:
         return out
     height, width = exclude.shape
-    ii = region_integral(exclude) if integral is None else integral
-    x0 = np.clip(np.floor(np.minimum(seg[:, 0], seg[:, 2])), 0, width - 1).astype(np.int64)
-    x1 = np.clip(np.floor(np.maximum(seg[:, 0], seg[:, 2])), 0, width - 1).astype(np.int64) + 1
-    y0 = np.clip(np.floor(np.minimum(seg[:, 1], seg[:, 3])), 0, height - 1).astype(np.int64)
-    y1 = np.clip(np.floor(np.maximum(seg[:, 1], seg[:, 3])), 0, height - 1).astype(np.int64) + 1
-    boxed = (ii[y1, x1] - ii[y0, x1] - ii[y1, x0] + ii[y0, x0]) > 0
-    k = np.nonzero(boxed)[0]
+    _, s, k = near_region(exclude, seg, integral)
     if len(k) == 0:
         return out
-    s = seg[k]
     n = np.ceil(2.0 * np.hypot(s[:, 2] - s[:, 0], s[:, 3] - s[:, 1])).astype(np.int64) + 2
-    owner = np.repeat(np.arange(len(s)), n)
+    own = np.repeat(np.arange(len(s)), n)
     start = np.cumsum(n) - n
-    t = (np.arange(owner.size) - start[owner]) / (n[owner] - 1)
-    ix = np.clip(np.floor(s[owner, 0] + (s[owner, 2] - s[owner, 0]) * t).astype(np.int64), 0, width - 1)
-    iy = np.clip(np.floor(s[owner, 1] + (s[owner, 3] - s[owner, 1]) * t).astype(np.int64), 0, height - 1)
-    out[k] = np.bincount(owner, exclude[iy, ix], len(s)) > 0
+    t = (np.arange(own.size) - start[own]) / (n[own] - 1)
+    ix = np.clip(np.floor(s[own, 0] + (s[own, 2] - s[own, 0]) * t).astype(np.int64), 0, width - 1)
+    iy = np.clip(np.floor(s[own, 1] + (s[own, 3] - s[own, 1]) * t).astype(np.int64), 0, height - 1)
+    out[np.unique(k[own[exclude[iy, ix]]])] = True
     return out
