@@ -164,11 +164,13 @@ def main() -> int:
     worst = max((r["bend"] - t["bend"] for r in rows if r["lines"] == "merged"
                  for t in rows if t["lines"] == "true" and (t["size"], t["seed"], t["line"]) == (r["size"], r["seed"], r["line"])),
                 default=float("nan"))
-    out += ["", f"Target: merged within {TARGET} px of true (per scene, worst: {worst:+.3f}, "
-            f"{'met' if worst <= TARGET else 'MISSED'}).", "",
-            "## Per scene", "",
-            "| size | seed | lambda_l | lines | segments/frame | length-weighted median length px | length px/frame | bend p95 | bend max | face error | wobble p99 |",
-            "|---|---|---|---|---|---|---|---|---|---|---|"]
+    if args.cost_only:
+        out = out[:4]  # the header: no solves, no bend
+    else:
+        out += ["", f"Target: merged within {TARGET} px of true (per scene, worst: {worst:+.3f}, "
+                f"{'met' if worst <= TARGET else 'MISSED'}).", "", "## Per scene", "",
+                "| size | seed | lambda_l | lines | segments/frame | length-weighted median length px | length px/frame | bend p95 | bend max | face error | wobble p99 |",
+                "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         out.append(f"| {r['size']} | {r['seed']} | {r['line']:g} | {r['lines']} | {r['segments']:.0f} | "
                    f"{r['median_length']:.0f} | {r['length']:.0f} | {r['bend']:.3f} | {r['bend_max']:.3f} | "
