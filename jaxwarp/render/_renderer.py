@@ -215,7 +215,9 @@ class Renderer:
         n_nodes, node_it, pix, pix_it, accepted, level = u.size, it0, 0, 0, 0.0, 0
         if bounded:
             budget = self._budget()
-            b = node_cell_bound(tables, grid_corners(u), grid_corners(v), plan.steps[0])
+            s0 = plan.steps[0]
+            origin = np.meshgrid(np.arange(plan.nx0) * s0, np.arange(plan.ny0) * s0)
+            b = node_cell_bound(tables, grid_corners(u), grid_corners(v), s0, origin, budget)
             flag = b > budget
             accepted = float(np.max(b[~flag], initial=0.0))
             delta = np.zeros(u.shape)
@@ -384,7 +386,7 @@ def _refine_level(plan, level, u, v, delta, flag, tables, coef, tol, settle, bud
     def corners(g):
         return g[cy, cx], g[cy, cx + 1], g[cy + 1, cx], g[cy + 1, cx + 1]
 
-    b = node_cell_bound(tables, corners(exact_u), corners(exact_v), s)
+    b = node_cell_bound(tables, corners(exact_u), corners(exact_v), s, (cx * s, cy * s), budget)
     d00, d01, d10, d11 = corners(df)
     b = b + np.maximum(np.maximum(d00, d01), np.maximum(d10, d11))
     over = b > budget
