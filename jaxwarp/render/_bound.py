@@ -28,7 +28,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["CellTables", "cell_tables", "grid_corners", "node_cell_bound", "ramp_error"]
+__all__ = [
+    "CellTables", "cell_tables", "grid_corners", "newton_constants", "node_cell_bound", "ramp_error",
+]
 
 _SQRT2_4 = np.sqrt(2.0) / 4.0
 #: The exact ramp term takes the jump as constant over the node cell; it varies a little along
@@ -136,10 +138,20 @@ def cell_tables(mesh: np.ndarray, height: int, width: int) -> CellTables:
             jh = jump * inv_sig[:-1] * inv_sig[1:]
         jump_h[1:-1] = np.where(np.isnan(jh), np.inf, jh)
         kink_h[1:-1] = normal * jump_h[1:-1]
+    return CellTables(smooth, kink_v, kink_h, jump_v, jump_h, line_v, line_h,
+                      _newton(inv_sig, twist))
+
+
+def _newton(inv_sig: np.ndarray, twist: np.ndarray) -> np.ndarray:
     with np.errstate(invalid="ignore"):
         newton = (inv_sig * np.linalg.norm(twist, axis=-1)).reshape(-1)
-    newton = np.where(np.isnan(newton), np.inf, newton)
-    return CellTables(smooth, kink_v, kink_h, jump_v, jump_h, line_v, line_h, newton)
+    return np.where(np.isnan(newton), np.inf, newton)
+
+
+def newton_constants(mesh: np.ndarray, gx: float, gy: float) -> np.ndarray:
+    """`CellTables.newton` alone: |DG| |T| per cell, flat, inf on folds."""
+    twist = mesh[1:, 1:] - mesh[1:, :-1] - mesh[:-1, 1:] + mesh[:-1, :-1]
+    return _newton(_inverse_jacobian_bound(mesh, gx, gy), twist)
 
 
 def _cell_range(c00, c01, c10, c11, n_cells: int, margin: float):

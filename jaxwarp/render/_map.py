@@ -42,9 +42,17 @@ def _cell_coefficients(mesh: np.ndarray) -> np.ndarray:
     return np.stack([p00, ea, eb, tw], axis=2).reshape(-1, 4, 2)
 
 
-def _coefficient_table(mesh: np.ndarray) -> np.ndarray:
+def _coefficient_table(mesh: np.ndarray, dtype=np.float64) -> np.ndarray:
     """The same coefficients as eight rows (8, n_cells): P00x, P00y, Eax, Eay, Ebx, Eby, Tx, Ty."""
-    return np.ascontiguousarray(_cell_coefficients(mesh).reshape(-1, 8).T)
+    rows, cols = mesh.shape[:2]
+    out = np.empty((4, 2, rows - 1, cols - 1), dtype=dtype)
+    m = np.moveaxis(mesh, -1, 0)  # (2, rows, cols)
+    p00, p01, p10, p11 = m[:, :-1, :-1], m[:, :-1, 1:], m[:, 1:, :-1], m[:, 1:, 1:]
+    out[0] = p00
+    np.subtract(p01, p00, out=out[1])
+    np.subtract(p10, p00, out=out[2])
+    out[3] = p11 - p10 - p01 + p00
+    return out.reshape(8, -1)
 
 
 def _locate(points: np.ndarray, height: int, width: int, rows: int, cols: int):

@@ -21,7 +21,7 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from ._bound import CellTables, cell_tables, grid_corners, node_cell_bound
+from ._bound import cell_tables, grid_corners, newton_constants, node_cell_bound
 from ._map import _check_mesh, _check_size, _coefficient_table, _newton_uv
 
 __all__ = ["Renderer", "RenderStats", "inverse_maps", "remap_frame", "render_frame"]
@@ -31,6 +31,7 @@ QUANTISATION_PX = math.sqrt(2.0) / 64.0
 #: Newton's tolerance at nodes and pixels plus float32 rounding of the table values.
 _SLACK_PX = 2e-3
 _NEWTON_TOL_PX = 1e-3
+_FAST_NEWTON_TOL_PX = 1e-2
 
 
 class RenderStats(NamedTuple):
@@ -83,10 +84,10 @@ def _check_step(step, name: str) -> int:
 
 def _default_steps(height: int, width: int, rows: int, cols: int, bounded: bool) -> tuple[int, int]:
     """(finest, coarsest) node spacing. Bounded: 4 px, coarsest the largest 4 * 2^k <= min(16, cell).
-    Unbounded: one level at half the smaller cell side, even, 2 to 8 px."""
+    Unbounded: one level at half the smaller cell side rounded up to even, 4 to 8 px."""
     cell = min(width / (cols - 1), height / (rows - 1))
     if not bounded:
-        s = int(np.clip(2 * math.floor(cell / 4), 2, 8))
+        s = int(np.clip(2 * math.ceil(cell / 4), 4, 8))
         return s, s
     coarse = 4
     while coarse * 2 <= min(16.0, cell):
@@ -203,12 +204,14 @@ class Renderer:
         m = _check_mesh(mesh)
         rows, cols = m.shape[:2]
         plan = self._plan_for(rows, cols)
-        coef = _coefficient_table(m).astype(np.float32)
+        coef = _coefficient_table(m, np.float32)
         gmin, gmax = min(plan.gx, plan.gy), max(plan.gx, plan.gy)
-        tol = _NEWTON_TOL_PX / gmax  # grid units
         bounded = self.tol_px is not None
+        # Unbounded, the interpolant errs by 0.05 - 2 px: 0.01 px at the nodes is plenty.
+        tol = (_NEWTON_TOL_PX if bounded else _FAST_NEWTON_TOL_PX) / gmax  # grid units
         tables = cell_tables(m, plan.height, plan.width) if bounded else None
-        settle = _settle(tables, tol, gmin) if bounded else 0.0
+        settle = _settle(tables.newton if bounded else newton_constants(m, plan.gx, plan.gy),
+                         tol, gmin)
 
         u, v, it0 = self._solve_level0(plan, m, coef, tol, settle)
         exact = [(u, v)]
@@ -300,12 +303,12 @@ class Renderer:
     __call__ = render
 
 
-def _settle(tables: CellTables, tol: float, gmin: float) -> np.ndarray:
+def _settle(newton: np.ndarray, tol: float, gmin: float) -> np.ndarray:
     """Per cell, the step (grid units) below which a Newton point that stays in the cell is within
-    `tol`: error <= newton / (2 gmin) (1.1 d)^2 (`CellTables.newton`; 1.1 covers error vs step).
+    `tol`: error <= newton / (2 gmin) (1.1 d)^2 (`newton_constants`; 1.1 covers error vs step).
     float32, inf for affine cells, 0 on folds."""
     with np.errstate(divide="ignore"):
-        return np.sqrt(tol * gmin / (0.61 * tables.newton)).astype(np.float32)
+        return np.sqrt(tol * gmin / (0.61 * newton)).astype(np.float32)
 
 
 def _cold_start(m, plan: _Plan, ox, oy, coef, tol):
