@@ -12,9 +12,10 @@ Meshes, per size (each a sequence of `--frames` meshes, rendered in order like a
 Paths (ms per frame, median over frames and repeats; one OpenCV thread unless `--threads`):
 - `old`: the previous `inverse_maps` (nodes half a cell apart, Newton, `cv2.resize`, edge strips
   extrapolated) and `cv2.remap` with float tables, a verbatim copy kept here for the comparison;
-- `bounded`: `Renderer(tol_px=0.05)`, fixed-point tables; `bounded-f`: float tables;
+- `bounded`: `Renderer(tol_px=0.05)`, float tables (its default); `bounded-q`: fixed-point ones;
 - `fast`: `Renderer(tol_px=None)`, the node interpolant without refinement, fixed point;
-- `remap`: `cv2.remap` alone with fixed-point tables, the floor of any table-based path.
+- `remap` / `remap-f`: `cv2.remap` alone with fixed-point / float tables, the floor of any
+  table-based path.
 Error: |table - F^-1(o)| at every output pixel centre o against Newton to 1e-6 cells (fixed-point
 tables decoded, so their 1/32 px rounding is in it); max over frames of the max, and the p99.
 """
@@ -180,12 +181,13 @@ def run_path(name, meshes, exact, frame, repeats):
     h, w = frame.shape[:2]
     times, tables, stats = [], [], None
     fixed_exact = [cv2.convertMaps(e.astype(np.float32), None, cv2.CV_16SC2) for e in exact]
+    float_exact = [(e.astype(np.float32), None) for e in exact]
     for rep in range(repeats + 1):  # the first pass warms up (and keeps the tables)
-        r = None if name in ("old", "remap") else Renderer(
-            h, w, tol_px=None if name == "fast" else 0.05, fixed_point=name != "bounded-f")
+        r = None if name in ("old", "remap", "remap-f") else Renderer(
+            h, w, tol_px=None if name == "fast" else 0.05, fixed_point=name in ("bounded-q", "fast"))
         for n, mesh in enumerate(meshes):
-            if name == "remap":
-                m1, m2 = fixed_exact[n]
+            if name in ("remap", "remap-f"):
+                m1, m2 = (fixed_exact if name == "remap" else float_exact)[n]
                 t0 = time.perf_counter()
                 cv2.remap(frame, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
                 dt = time.perf_counter() - t0
@@ -217,7 +219,7 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=8)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--threads", type=int, default=1, help="cv2.setNumThreads (default: one core)")
-    ap.add_argument("--paths", default="old,bounded,bounded-f,fast,remap")
+    ap.add_argument("--paths", default="old,bounded,bounded-q,fast,remap,remap-f")
     args = ap.parse_args()
     cv2.setNumThreads(args.threads)
     paths = args.paths.split(",")

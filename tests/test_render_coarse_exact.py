@@ -38,7 +38,7 @@ def decode_fixed(map1: np.ndarray, map2: np.ndarray) -> np.ndarray:
 def test_fixed_point_tables_within_the_bound():
     mesh = kinked_mesh()
     exact = exact_inverse(mesh)
-    r = Renderer(H, W, tol_px=0.05)
+    r = Renderer(H, W, tol_px=0.05, fixed_point=True)
     map1, map2 = r.maps(mesh)
     err = np.linalg.norm(decode_fixed(map1, map2) + 0.5 - exact, axis=-1)
     assert r.stats.refined_pixels > 0 and r.stats.levels == 2  # the kinks needed refinement
@@ -59,7 +59,7 @@ def test_float_tables_within_the_bound_and_rounding_is_the_difference():
     assert err.max() <= r.stats.bound_px <= 0.05
     # The fixed-point pair is the float table rounded to 1/32 px: at most sqrt(2)/64 apart (the
     # second call starts Newton from the first: the two tables agree to Newton's tolerance).
-    f = Renderer(H, W, tol_px=0.05)
+    f = Renderer(H, W, tol_px=0.05, fixed_point=True)
     fixed = decode_fixed(*f.maps(mesh))
     rounding = np.linalg.norm(fixed - f.inverse(mesh), axis=-1)
     assert 0.01 < rounding.max() <= QUANTISATION_PX + 2e-3

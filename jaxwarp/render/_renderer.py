@@ -112,8 +112,9 @@ class Renderer:
     `Renderer(height, width)(frame, mesh)` gives out(o) = frame(F^-1(o)), bilinear, border
     replicated. With `tol_px` (default 0.05) the remap table is within `tol_px` of the exact inverse
     at every pixel centre, fixed-point rounding included (`stats.bound_px` is the bound reached);
-    `tol_px=None` interpolates the node inverse without a bound, fastest. `fixed_point=False` keeps
-    float tables (no 1/32 px rounding; slower remap). `step` is the finest node spacing and
+    `tol_px=None` interpolates the node inverse without a bound, fastest. `fixed_point`: CV_16SC2
+    tables (1/32 px rounding, a faster remap at small sizes) or float ones; default float with a
+    bound, fixed point without. `step` is the finest node spacing and
     `coarse_step` the first level's (even integers, px; coarse_step = step * 2^k). Keep one Renderer
     per video and thread: each call starts Newton from the last call's nodes.
     """
@@ -124,7 +125,7 @@ class Renderer:
         width: int,
         *,
         tol_px: float | None = 0.05,
-        fixed_point: bool = True,
+        fixed_point: bool | None = None,
         step: int | None = None,
         coarse_step: int | None = None,
     ):
@@ -132,7 +133,9 @@ class Renderer:
         if tol_px is not None and not (math.isfinite(tol_px) and tol_px > 0):
             raise ValueError(f"tol_px must be a positive finite number or None, got {tol_px!r}")
         self.tol_px = None if tol_px is None else float(tol_px)
-        self.fixed_point = bool(fixed_point)
+        # Default: float tables under a bound (the 1/32 px rounding would take 0.022 px of it and
+        # leave more pixels to refine), fixed point without one (a faster remap).
+        self.fixed_point = (tol_px is None) if fixed_point is None else bool(fixed_point)
         if self.tol_px is not None:
             budget = self.tol_px - _SLACK_PX - (QUANTISATION_PX if self.fixed_point else 0.0)
             if budget <= 0:
@@ -472,5 +475,4 @@ def render_frame(
     if img.ndim not in (2, 3):
         raise ValueError(f"frame must be (H, W) or (H, W, C), got shape {img.shape}")
     height, width = img.shape[:2]
-    fixed = tol_px is None or tol_px - _SLACK_PX > QUANTISATION_PX
-    return Renderer(height, width, tol_px=tol_px, fixed_point=fixed, step=step).render(img, mesh)
+    return Renderer(height, width, tol_px=tol_px, step=step).render(img, mesh)
