@@ -12,8 +12,8 @@ Meshes, per size (each a sequence of `--frames` meshes, rendered in order like a
 Paths (ms per frame, median over frames and repeats; one OpenCV thread unless `--threads`):
 - `old`: the previous `inverse_maps` (nodes half a cell apart, Newton, `cv2.resize`, edge strips
   extrapolated) and `cv2.remap` with float tables, a verbatim copy kept here for the comparison;
-- `bounded`: `Renderer(tol_px=0.05)`, float tables (its default); `bounded-q`: fixed-point ones;
-- `fast`: `Renderer(tol_px=None)`, the node interpolant without refinement, fixed point;
+- `bounded`: `Renderer(tol_px=0.05)`, float tables (the default); `bounded-q`: fixed-point ones;
+- `fast`: `Renderer(tol_px=None)`, the node interpolant without refinement, float tables;
 - `remap` / `remap-f`: `cv2.remap` alone with fixed-point / float tables, the floor of any
   table-based path.
 Error: |table - F^-1(o)| at every output pixel centre o against Newton to 1e-6 cells (fixed-point
@@ -184,7 +184,7 @@ def run_path(name, meshes, exact, frame, repeats):
     float_exact = [(e.astype(np.float32), None) for e in exact]
     for rep in range(repeats + 1):  # the first pass warms up (and keeps the tables)
         r = None if name in ("old", "remap", "remap-f") else Renderer(
-            h, w, tol_px=None if name == "fast" else 0.05, fixed_point=name in ("bounded-q", "fast"))
+            h, w, tol_px=None if name == "fast" else 0.05, fixed_point=name == "bounded-q")
         for n, mesh in enumerate(meshes):
             if name in ("remap", "remap-f"):
                 m1, m2 = (fixed_exact if name == "remap" else float_exact)[n]

@@ -63,15 +63,15 @@ def test_bad_tolerance_is_named(tol):
 def test_tolerance_below_rounding_asks_for_float_tables():
     with pytest.raises(ValueError, match="fixed_point=False"):
         Renderer(H, W, tol_px=0.02, fixed_point=True)
-    Renderer(H, W, tol_px=0.02)  # float tables (the default with a bound) have no 1/32 px rounding
+    Renderer(H, W, tol_px=0.02)  # float tables (the default) have no 1/32 px rounding
 
 
-def test_table_kind_follows_the_bound():
+def test_table_kinds():
     mesh = wavy(7, 9, 0.0)
     m1, m2 = Renderer(H, W).maps(mesh)
-    assert m1.dtype == np.float32 and m2 is None
-    m1, m2 = Renderer(H, W, tol_px=None).maps(mesh)
-    assert m1.dtype == np.int16 and m2.dtype == np.uint16
+    assert m1.dtype == np.float32 and m1.shape == (H, W, 2) and m2 is None
+    m1, m2 = Renderer(H, W, tol_px=None, fixed_point=True).maps(mesh)
+    assert m1.dtype == np.int16 and m1.shape == (H, W, 2) and m2.dtype == np.uint16
 
 
 @pytest.mark.parametrize("kw", [{"step": 3}, {"step": 0}, {"coarse_step": 5},

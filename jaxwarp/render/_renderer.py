@@ -9,7 +9,7 @@ With a tolerance the error is bounded (`_bound`): node cells whose bound exceeds
 two along each axis, down to the finest step (their new nodes solved by Newton from the coarser
 interpolant; the others interpolated, which is the same bilinear function), and the pixels of
 finest cells still over the bound are solved exactly. The remap tables hold G - 1/2 (OpenCV's
-pixel-centre convention) and are converted to fixed point (`cv2.convertMaps`, 1/32 px) for speed.
+pixel-centre convention), float32 or on request fixed point (`cv2.convertMaps`, 1/32 px).
 """
 
 from __future__ import annotations
@@ -112,9 +112,10 @@ class Renderer:
     `Renderer(height, width)(frame, mesh)` gives out(o) = frame(F^-1(o)), bilinear, border
     replicated. With `tol_px` (default 0.05) the remap table is within `tol_px` of the exact inverse
     at every pixel centre, fixed-point rounding included (`stats.bound_px` is the bound reached);
-    `tol_px=None` interpolates the node inverse without a bound, fastest. `fixed_point`: CV_16SC2
-    tables (1/32 px rounding, a faster remap at small sizes) or float ones; default float with a
-    bound, fixed point without. `step` is the finest node spacing and
+    `tol_px=None` interpolates the node inverse without a bound, fastest. `fixed_point=True` gives
+    CV_16SC2 tables (rounded to 1/32 px, which takes 0.022 px of the tolerance; with OpenCV 5 their
+    remap plus `cv2.convertMaps` costs what a float-table remap does). `step` is the finest node
+    spacing and
     `coarse_step` the first level's (even integers, px; coarse_step = step * 2^k). Keep one Renderer
     per video and thread: each call starts Newton from the last call's nodes.
     """
@@ -125,7 +126,7 @@ class Renderer:
         width: int,
         *,
         tol_px: float | None = 0.05,
-        fixed_point: bool | None = None,
+        fixed_point: bool = False,
         step: int | None = None,
         coarse_step: int | None = None,
     ):
@@ -133,9 +134,7 @@ class Renderer:
         if tol_px is not None and not (math.isfinite(tol_px) and tol_px > 0):
             raise ValueError(f"tol_px must be a positive finite number or None, got {tol_px!r}")
         self.tol_px = None if tol_px is None else float(tol_px)
-        # Default: float tables under a bound (the 1/32 px rounding would take 0.022 px of it and
-        # leave more pixels to refine), fixed point without one (a faster remap).
-        self.fixed_point = (tol_px is None) if fixed_point is None else bool(fixed_point)
+        self.fixed_point = bool(fixed_point)
         if self.tol_px is not None:
             budget = self.tol_px - _SLACK_PX - (QUANTISATION_PX if self.fixed_point else 0.0)
             if budget <= 0:
