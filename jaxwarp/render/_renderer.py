@@ -84,10 +84,10 @@ def _check_step(step, name: str) -> int:
 
 def _default_steps(height: int, width: int, rows: int, cols: int, bounded: bool) -> tuple[int, int]:
     """(finest, coarsest) node spacing. Bounded: 4 px, coarsest the largest 4 * 2^k <= min(16, cell).
-    Unbounded: one level at half the smaller cell side rounded up to even, 4 to 8 px."""
+    Unbounded: one level at half the smaller cell side rounded down to even, 4 to 8 px."""
     cell = min(width / (cols - 1), height / (rows - 1))
     if not bounded:
-        s = int(np.clip(2 * math.ceil(cell / 4), 4, 8))
+        s = int(np.clip(2 * math.floor(cell / 4), 4, 8))
         return s, s
     coarse = 4
     while coarse * 2 <= min(16.0, cell):
@@ -115,9 +115,9 @@ class Renderer:
     `tol_px=None` interpolates the node inverse without a bound, fastest. `fixed_point=True` gives
     CV_16SC2 tables (rounded to 1/32 px, which takes 0.022 px of the tolerance; with OpenCV 5 their
     remap plus `cv2.convertMaps` costs what a float-table remap does). `step` is the finest node
-    spacing and
-    `coarse_step` the first level's (even integers, px; coarse_step = step * 2^k). Keep one Renderer
-    per video and thread: each call starts Newton from the last call's nodes.
+    spacing and `coarse_step` the first level's (even integers, px; coarse_step = step * 2^k).
+    Keep one Renderer per video and thread: each call starts Newton from the last call's nodes and
+    refined pixels, and reuses its buffers.
     """
 
     def __init__(
