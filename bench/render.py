@@ -9,7 +9,8 @@ Meshes, per size (each a sequence of `--frames` meshes, rendered in order like a
 - `stereo`: the full stereographic mesh at 105 degrees (default mesh density), one frame;
 - `bump`: the previous bench's mesh (70 % stereographic at 110 degrees plus a Gaussian bump).
 
-Paths (ms per frame, median over frames and repeats; one OpenCV thread unless `--threads`):
+Paths (ms per frame, median (min) over frames and passes, the paths interleaved frame by frame so
+that each sees the same load; one OpenCV thread unless `--threads`):
 - `old`: the previous `inverse_maps` (nodes half a cell apart, Newton, `cv2.resize`, edge strips
   extrapolated) and `cv2.remap` with float tables, a verbatim copy kept here for the comparison;
 - `bounded`: `Renderer(tol_px=0.05)`, float tables (the default); `bounded-q`: fixed-point ones;
@@ -176,40 +177,47 @@ def decode_fixed(map1, map2) -> np.ndarray:
     return np.stack([map1[..., 0] + (map2 & 31) / 32.0, map1[..., 1] + (map2 >> 5) / 32.0], -1)
 
 
-def run_path(name, meshes, exact, frame, repeats):
-    """(ms per frame median, [tables per frame as float64 (H, W, 2)], last stats)."""
-    h, w = frame.shape[:2]
-    times, tables, stats = [], [], None
-    fixed_exact = [cv2.convertMaps(e.astype(np.float32), None, cv2.CV_16SC2) for e in exact]
-    float_exact = [(e.astype(np.float32), None) for e in exact]
-    for rep in range(repeats + 1):  # the first pass warms up (and keeps the tables)
-        r = None if name in ("old", "remap", "remap-f") else Renderer(
-            h, w, tol_px=None if name == "fast" else 0.05, fixed_point=name == "bounded-q")
-        for n, mesh in enumerate(meshes):
-            if name in ("remap", "remap-f"):
-                m1, m2 = (fixed_exact if name == "remap" else float_exact)[n]
-                t0 = time.perf_counter()
-                cv2.remap(frame, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-                dt = time.perf_counter() - t0
-                table = None
-            elif name == "old":
-                t0 = time.perf_counter()
-                mx, my = old_inverse_maps(mesh, h, w)
-                cv2.remap(frame, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-                dt = time.perf_counter() - t0
+class _Path:
+    """One path's state over a clip: its Renderer (kept across frames, like a video) or none."""
+
+    def __init__(self, name: str, h: int, w: int, exact: list):
+        self.name, self.h, self.w = name, h, w
+        self.renderer = None
+        if name not in ("old", "remap", "remap-f"):
+            self.renderer = Renderer(h, w, tol_px=None if name == "fast" else 0.05,
+                                     fixed_point=name == "bounded-q")
+        if name == "remap":
+            self.exact = [cv2.convertMaps(e.astype(np.float32), None, cv2.CV_16SC2) for e in exact]
+        elif name == "remap-f":
+            self.exact = [(e.astype(np.float32), None) for e in exact]
+        self.times, self.tables, self.refined = [], [], []
+
+    def frame(self, n: int, mesh: np.ndarray, frame: np.ndarray, keep: bool) -> None:
+        """Render frame n; time it; keep its table (float64, pixel-centre convention) if `keep`."""
+        table = None
+        if self.name in ("remap", "remap-f"):
+            m1, m2 = self.exact[n]
+            t0 = time.perf_counter()
+            cv2.remap(frame, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            dt = time.perf_counter() - t0
+        elif self.name == "old":
+            t0 = time.perf_counter()
+            mx, my = old_inverse_maps(mesh, self.h, self.w)
+            cv2.remap(frame, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            dt = time.perf_counter() - t0
+            if keep:
                 table = np.stack([mx, my], -1).astype(np.float64)
-            else:
-                t0 = time.perf_counter()
-                m1, m2 = r.maps(mesh)
-                cv2.remap(frame, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-                dt = time.perf_counter() - t0
+        else:
+            t0 = time.perf_counter()
+            m1, m2 = self.renderer.maps(mesh)
+            cv2.remap(frame, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            dt = time.perf_counter() - t0
+            if keep:
                 table = decode_fixed(m1, m2) if m2 is not None else m1.astype(np.float64)
-                stats = r.stats
-            if rep == 0:
-                tables.append(table)
-            else:
-                times.append(dt)
-    return 1e3 * statistics.median(times), tables, stats
+            self.refined.append(self.renderer.stats.refined_pixels / (self.h * self.w))
+        self.times.append(dt)
+        if keep:
+            self.tables.append(table)
 
 
 def main() -> None:
@@ -224,8 +232,9 @@ def main() -> None:
     cv2.setNumThreads(args.threads)
     paths = args.paths.split(",")
     print(f"load {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}; cv2 threads {args.threads}; "
-          f"median ms per frame over {args.repeats} repeats; errors in px (max / p99)")
-    print(f"{'size':>9} {'mesh':>6} " + " ".join(f"{p:>22}" for p in paths) + "  ratio old/bounded")
+          f"ms per frame: median (min) over {args.repeats} passes; error max / p99 px; "
+          f"pixels refined")
+    print(f"{'size':>9} {'mesh':>6} | " + " | ".join(paths) + " | old / bounded (median)")
     rng = np.random.default_rng(0)
     for size in args.sizes.split(","):
         width, height = map(int, size.split("x"))
@@ -240,21 +249,30 @@ def main() -> None:
             else:
                 meshes = bump_mesh(height, width)
             exact = [exact_tables(m, height, width) for m in meshes]
-            cells = []
-            times = {}
-            for p in paths:
-                ms, tables, stats = run_path(p, meshes, exact, frame, args.repeats)
-                times[p] = ms
-                if tables[0] is None:
-                    cells.append(f"{ms:7.2f} ms {'':>12}")
-                    continue
-                err = [np.linalg.norm(t - e, axis=-1) for t, e in zip(tables, exact)]
-                emax = max(float(e.max()) for e in err)
-                p99 = max(float(np.percentile(e, 99)) for e in err)
-                cells.append(f"{ms:7.2f} ms {emax:5.3f}/{p99:5.3f}")
-            ratio = times.get("old", np.nan) / times.get("bounded", np.nan)
-            print(f"{size:>9} {kind:>6} " + " ".join(f"{c:>22}" for c in cells) + f"  {ratio:5.2f}",
-                  flush=True)
+            runs = [_Path(p, height, width, exact) for p in paths]
+            # Interleaved frame by frame, so that every path sees the same load; the first pass
+            # over the clip warms up and keeps the tables for the errors.
+            for rep in range(args.repeats + 1):
+                for n, mesh in enumerate(meshes):
+                    for run in runs:
+                        run.frame(n, mesh, frame, keep=rep == 0)
+                if rep == 0:
+                    for run in runs:
+                        run.times.clear()
+            cells, med = [], {}
+            for run in runs:
+                med[run.name] = 1e3 * statistics.median(run.times)
+                cell = f"{med[run.name]:6.2f} ({1e3 * min(run.times):5.2f})"
+                if run.tables and run.tables[0] is not None:
+                    err = [np.linalg.norm(t - e, axis=-1) for t, e in zip(run.tables, exact)]
+                    emax = max(float(e.max()) for e in err)
+                    p99 = max(float(np.percentile(e, 99)) for e in err)
+                    cell += f" {emax:5.3f}/{p99:5.3f}"
+                if run.refined:
+                    cell += f" {100 * np.mean(run.refined):4.1f}%"
+                cells.append(cell)
+            ratio = med.get("old", np.nan) / med.get("bounded", np.nan)
+            print(f"{size:>9} {kind:>6} | " + " | ".join(cells) + f" | {ratio:5.2f}", flush=True)
     print(f"load {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} at the end")
 
 
