@@ -6,7 +6,7 @@ import numpy as np
 
 from jaxwarp.projection import uniform_grid
 from jaxwarp.render import invert_points
-from jaxwarp.render._bound import _sigma_min, cell_tables, grid_corners, node_cell_bound
+from jaxwarp.render._bound import _sigma_min, cell_tables, grid_corners, node_cell_bound, ramp_error
 
 
 def test_sigma_min_of_known_matrices():
@@ -17,6 +17,23 @@ def test_sigma_min_of_known_matrices():
     rot = np.array([[c, -s], [s, c]])
     np.testing.assert_allclose(_sigma_min(rot @ jx, rot @ jy), 0.5)
     np.testing.assert_allclose(_sigma_min(jy, jx), -0.5)
+
+
+def test_ramp_error_by_hand():
+    # phi = xi - 1/2 on the unit square: the interpolant of the corners' max(0, phi) = (0, 1/2,
+    # 0, 1/2) is xi / 2, against max(0, xi - 1/2): 1/4 on the line xi = 1/2 (the 1-D tent s/4).
+    np.testing.assert_allclose(ramp_error(-0.5, 0.5, -0.5, 0.5), 0.25)
+    # phi = (xi + eta - 1) / sqrt(2): corner parts (0, 0, 0, 1/sqrt(2)); the interpolant is
+    # xi eta / sqrt(2), on the line xi + eta = 1 at most 1/4 / sqrt(2) = 0.1768 (the first bound,
+    # s (|n_x| + |n_y|) / 4, is 0.3536).
+    r = 1 / np.sqrt(2.0)
+    np.testing.assert_allclose(ramp_error(-r, 0.0, 0.0, r), 0.25 * r)
+    # The line clips the corner (1, 1): phi = (xi + eta - 1.8) / sqrt(2), the interpolant
+    # 0.2 r xi eta. On the edges it crosses at 0.8: |f_a| |f_b| / (|f_a| + |f_b|) = 0.16 r; along
+    # the line, 0.2 r xi (1.8 - xi) peaks inside, at xi = 0.9: 0.2 r 0.81 = 0.162 r.
+    np.testing.assert_allclose(ramp_error(-1.8 * r, -0.8 * r, -0.8 * r, 0.2 * r), 0.162 * r)
+    # No crossing: zero.
+    assert ramp_error(1.0, 2.0, 3.0, 4.0) == 0.0 and ramp_error(-1.0, -2.0, -3.0, -4.0) == 0.0
 
 
 def test_smooth_factor_of_a_twisted_cell():
