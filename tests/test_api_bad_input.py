@@ -80,28 +80,69 @@ def test_bad_faces_masks_lines_per_frame():
         _call(faces=[[]])
     with pytest.raises(ValueError, match="lines must have one entry per frame"):
         _call(lines=[np.zeros((0, 4))] * 3)
-    with pytest.raises(ValueError, match="masks must be"):
+    with pytest.raises(ValueError, match=r"masks\[0\] must be \(H, W\)"):
         _call(masks=np.zeros((N, W, H), bool))
     with pytest.raises(ValueError, match="track_id, x0, y0, x1, y1"):
         _call(faces=[[(1.0, 2.0, 3.0, 4.0)], []])
 
 
-class _Reached(Exception):
-    pass
-
-
-def test_lines_of_the_wrong_width(monkeypatch):
-    # stop right after the per-frame data is built (no solve): the bad lines must be refused by
-    # then, either by correct_video's checks or by frame_data's own (L, 4) check
-    real = jaxwarp._api.frame_data
-
-    def frame_data_then_stop(*args, **kwargs):
-        real(*args, **kwargs)
-        raise _Reached
-
-    monkeypatch.setattr(jaxwarp._api, "frame_data", frame_data_then_stop)
-    with pytest.raises(ValueError, match="lines"):
+def test_lines_of_the_wrong_width():
+    with pytest.raises(ValueError, match=r"lines in frame 0 must be \(L, 4\)"):
         _call(lines=[np.zeros((4, 5)), np.zeros((0, 4))])
+
+
+def test_ragged_lines():
+    with pytest.raises(ValueError, match="lines in frame 1 must be .* ragged"):
+        _call(lines=[np.zeros((0, 4)), [[0, 1, 2, 3], [0, 1, 2]]])
+
+
+@pytest.mark.parametrize("focal", [None, "abc", b"10", True])
+def test_focal_that_is_not_a_number(focal):
+    with pytest.raises(TypeError, match="focal must be a number of pixels"):
+        _call(focal=focal)
+
+
+def test_per_frame_focal_that_is_not_a_number():
+    with pytest.raises(TypeError, match=r"focal must be a number of pixels \(frame 1\)"):
+        _call(focal=[10.0, "abc"])
+
+
+def test_two_faces_with_one_track_id():
+    box = (3, 1.0, 1.0, 6.0, 6.0)
+    with pytest.raises(ValueError, match="two faces in frame 1 have track id 3"):
+        _call(faces=[[], [box, (3, 8.0, 2.0, 14.0, 8.0)]])
+
+
+@pytest.mark.parametrize("tid", [1.7, "1", None, float("nan")])
+def test_track_ids_are_integers(tid):
+    # 1.7 and 1.2 would both become track 1
+    with pytest.raises(ValueError, match="track id in frame 0 must be an integer"):
+        _call(faces=[[(tid, 1.0, 1.0, 6.0, 6.0)], []])
+
+
+def test_integral_float_track_ids_are_accepted():
+    h, w = 120, 160
+    faces = [[(2.0, 10.0, 10.0, 50.0, 60.0)]] * 2
+    res = jaxwarp.correct_video(np.zeros((2, h, w, 3), np.uint8), 70.0, faces=faces,
+                                masks=np.ones((2, h, w), bool), lines=[np.zeros((0, 4))] * 2,
+                                rows=7, cols=9)
+    assert res.faces[0] == [(2, 10.0, 10.0, 50.0, 60.0)] and sorted(res.similarity) == [2]
+
+
+@pytest.mark.parametrize("masks, error, match", [
+    (np.full((N, H, W), np.nan), ValueError, r"masks\[0\] has NaN"),
+    (np.full((N, H, W), "x"), TypeError, r"masks\[0\] must be bool or numbers"),
+    ([np.zeros((H, W)), np.full((H, W), np.inf)], ValueError, r"masks\[1\] has NaN or inf"),
+])
+def test_masks_that_are_not_bool_or_finite(masks, error, match):
+    with pytest.raises(error, match=match):
+        _call(masks=masks)
+
+
+@pytest.mark.parametrize("name", ["height", "width"])
+def test_frame_size_cannot_be_overridden(name):
+    with pytest.raises(ValueError, match=f"{name} cannot be overridden"):
+        _call(**{name: 100})
 
 
 def test_unknown_mode():
@@ -123,6 +164,8 @@ def test_unknown_override():
     (dict(face=-1.0), "weight face"), (dict(line=float("nan")), "weight line"),
     (dict(boundary=0.0), "boundary"), (dict(rows=1), "at least 2x2"),
     (dict(past=-1), "past"), (dict(lookahead=1.5), "lookahead"),
+    (dict(lookahead=float("nan")), "lookahead must be an integer"),
+    (dict(past=float("inf")), "past must be an integer"), (dict(strength=1.5), "strength"),
     (dict(mode="sequential", lookahead=2, stride=4), "stride"), (dict(stride=0), "stride"),
     (dict(mode="full", stride=2), "stride"),
 ])

@@ -77,12 +77,29 @@ class FrameData:
 
 
 def validate_boxes(faces, height: int, width: int, where: str = "") -> list:
-    """Check and clip `(track_id, x0, y0, x1, y1)` boxes; boxes fully outside are dropped."""
+    """Check and clip `(track_id, x0, y0, x1, y1)` boxes; boxes fully outside are dropped.
+
+    Track ids are integers (an integral float such as 3.0 counts; 1.7 is an error, so that 1.7
+    and 1.2 cannot both become 1), and one frame cannot hold the same id twice.
+    """
     out = []
+    seen: set[int] = set()
     for face in faces:
         if len(face) != 5:
             raise ValueError(f"face{where} must be (track_id, x0, y0, x1, y1), got {face!r}")
         tid, x0, y0, x1, y1 = face
+        try:
+            whole = (not isinstance(tid, (bool, np.bool_, str, bytes))
+                     and float(tid) == int(float(tid)))
+        except (TypeError, ValueError, OverflowError):
+            whole = False
+        if not whole:
+            raise ValueError(f"track id{where} must be an integer, got {tid!r} in {face!r}")
+        tid = int(float(tid))
+        if tid in seen:
+            raise ValueError(f"two faces{where} have track id {tid}: a track id names one face "
+                             f"in a frame")
+        seen.add(tid)
         vals = np.array([x0, y0, x1, y1], dtype=np.float64)
         if not np.all(np.isfinite(vals)):
             raise ValueError(f"face box{where} has non-finite coordinates: {face!r}")
