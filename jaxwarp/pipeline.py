@@ -1,0 +1,565 @@
+"""`Corrector`: the one pipeline from frames to corrected frames.
+
+    frame -> perception (what the caller did not give) -> per-frame energy data -> mesh solve
+          -> strength blend -> render -> (index, frame, mesh, info)
+
+This is the only place where perception, the frame data, the solve and rendering meet:
+`correct_video`, `correct_image`, the command line, `examples/stream.py` and the benchmarks are
+loops over it. `push(frame, focal)` takes the next frame and returns the frames whose meshes are
+out (frame n leaves once frame n + lookahead has arrived in the streaming modes; in `full` mode
+nothing leaves before `finish()`); `finish()` yields the rest, in order.
+
+Full mode keeps a compact record per frame (`compact_frame`, a few kB) and the frames themselves
+only with `keep_frames=True`. A caller that streams a long video gives the frames again to
+`finish(frames_again=...)` and gets them rendered block by block, so memory stays flat in the
+video's length (the command line's two passes).
+
+Observers (`Observer`: the `--debug` writer `jaxwarp.debug.DebugWriter`, the progress bar
+`Progress`) see every frame pushed and emitted, with the solver's own similarities. `reset()`
+starts a new video and keeps the models loaded and the compiled solves warm, for a worker that
+corrects many videos.
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Iterator, NamedTuple, Sequence
+
+import numpy as np
+from jaxtyping import Bool, Float, UInt8
+
+from . import baselines as B
+from ._checks import (check_focal, check_frame, check_lines, check_mask, check_overrides,
+                      check_strength, check_window)
+from ._config import Config, make_config
+from .energy import compact_frame, frame_data, validate_boxes
+from .projection import uniform_grid
+from .solve import MODES, SlotAssigner, StreamingSolver, check_stride, compile_count, full_segments
+
+__all__ = ["Corrector", "Corrected", "FrameInfo", "CorrectorStats", "Observer", "Progress",
+           "METHODS", "similarity_arrays"]
+
+METHODS = B.METHODS  # "ours", the global projections, "shih" and "shih-fir"
+Face = tuple[int, float, float, float, float]
+Mesh = Float[np.ndarray, "R C 2"]
+
+
+@dataclass
+class FrameInfo:
+    """What came with one frame: its inputs as used and what the solve reported.
+
+    Attributes:
+        index: the frame's position in the video (0, 1, ...).
+        focal: its focal length in px.
+        faces: the `(track_id, x0, y0, x1, y1)` boxes used (given or detected; clipped).
+        lines: (L, 4) the line segments used.
+        similarity: track id -> (a, b, t_x, t_y), the face's similarity in the paper's convention
+            (Eq. face_affine) as the solver found it; empty where the solver gave none (the
+            global projections, the FIR-filtered meshes of `shih-fir`).
+        error_px: the solve's estimated largest vertex error (NaN: no solve).
+        iterations: the solve's CG iterations, None where the solver does not report them.
+        converged: whether that solve met its tolerance.
+        source: the frame that was corrected (None in full mode when the frames were not kept).
+        meta: what the caller gave `push` (timestamps, the frame before undistortion, ...).
+    """
+
+    index: int
+    focal: float
+    faces: list[Face]
+    lines: Float[np.ndarray, "L 4"]
+    similarity: dict[int, Float[np.ndarray, "4"]] = field(default_factory=dict)
+    error_px: float = float("nan")
+    iterations: int | None = None
+    converged: bool = True
+    source: UInt8[np.ndarray, "H W 3"] | None = field(default=None, repr=False)
+    meta: Any = None
+
+
+class Corrected(NamedTuple):
+    """One corrected frame: `frame` (H, W, 3) uint8 (None in full mode without the frames), the
+    `mesh` (R, C, 2) it was rendered with (the output positions of `Corrector.grid`'s vertices,
+    after the strength blend) and its `FrameInfo`."""
+
+    index: int
+    frame: UInt8[np.ndarray, "H W 3"] | None
+    mesh: Mesh
+    info: FrameInfo
+
+
+@dataclass
+class CorrectorStats:
+    """The video so far: frames pushed and emitted, mesh solves, CG iterations (None where the
+    solver does not report them), the largest estimated vertex error, whether every solve met
+    its tolerance, and the solves compiled for it."""
+
+    frames_in: int = 0
+    frames_out: int = 0
+    solves: int = 0
+    iterations: int | None = None
+    max_error_px: float = 0.0
+    converged: bool = True
+    compiles: int = 0
+
+
+class Observer:
+    """Watches a `Corrector`: override what you need. Called in order, in the caller's thread."""
+
+    def started(self, corrector: "Corrector") -> None:
+        """A video's first frame arrived: `corrector.size`, `config` and `grid` are set."""
+
+    def pushed(self, index: int, frame: np.ndarray, info: FrameInfo,
+               mask: Bool[np.ndarray, "H W"] | None) -> None:
+        """Frame `index` was perceived (`mask`: its subject mask; None where none was used)."""
+
+    def finishing(self, corrector: "Corrector") -> None:
+        """`finish()` began (in full mode: the joint solve starts now)."""
+
+    def emitted(self, record: Corrected) -> None:
+        """A corrected frame left the pipeline."""
+
+    def finished(self, stats: CorrectorStats) -> None:
+        """Every frame is out."""
+
+
+class Progress(Observer):
+    """A tqdm progress bar on stderr: frames emitted; in full mode first the frames analysed, then
+    the frames rendered."""
+
+    def __init__(self, total: int | None = None, *, disable: bool = False):
+        self.total, self.disable = total or None, disable
+        self._bar = None
+        self._full = False
+
+    def started(self, corrector) -> None:
+        self._full = corrector.needs_solve_first
+
+    def _open(self, desc: str) -> None:
+        from tqdm import tqdm
+
+        self.close()
+        self._bar = tqdm(total=self.total, desc=desc, unit="frame", disable=self.disable,
+                         dynamic_ncols=True, leave=True, file=sys.stderr)
+
+    def pushed(self, index, frame, info, mask) -> None:
+        if self._full:
+            if self._bar is None:
+                self._open("analysing")
+            self._bar.update(1)
+
+    def finishing(self, corrector) -> None:
+        if self._full:
+            self.close()
+            self.total = corrector.stats.frames_in
+
+    def emitted(self, record) -> None:
+        if self._bar is None:
+            self._open("rendering" if self._full else "correcting")
+        self._bar.update(1)
+
+    def finished(self, stats) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
+# --------------------------------------------------------------------------------------------
+# The solver, behind the block driver's interface
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Emitted:
+    index: int
+    mesh: Mesh
+    similarity: dict
+    error_px: float
+    iterations: int | None
+    converged: bool
+
+
+@dataclass
+class _SolverStats:
+    solves: int = 0
+    iterations: int | None = None
+    max_error_px: float = 0.0
+    compiles: int = 0
+
+
+class _MeshSolver:
+    """Today's `StreamingSolver` and `full_segments` behind the interface of the block driver
+    that replaces them (`MeshSolver(cfg, mode, past, lookahead, stride, n_frames)`, `push(fd) ->
+    [Emitted]`, `finish()` yielding the rest block by block, `stats`).
+
+    Streaming modes run `StreamingSolver(keep_meshes=True)` and take each emitted frame's
+    similarity and error from the lists that it keeps, emptying them as it goes so that nothing
+    grows with the stream. Full mode collects the records and solves them in `finish()`.
+    """
+
+    def __init__(self, cfg: Config, mode: str, past: int = 8, lookahead: int = 8,
+                 stride: int = 1, n_frames: int | None = None):
+        self.cfg, self.mode, self.stride = cfg, mode, stride
+        self.stats = _SolverStats()
+        self._compiles0 = compile_count()
+        self._records: list = []
+        self._faces: dict[int, tuple] = {}  # index -> (ids, centres, slots) until emitted
+        self._slots = SlotAssigner()  # the solver's own assignment, replayed for the similarity
+        self._received = 0
+        self._st = None
+        if mode != "full":
+            self._st = StreamingSolver(cfg, mode=mode, past=past, lookahead=lookahead,
+                                       keep_meshes=True, stride=stride)
+
+    def push(self, fd) -> list[_Emitted]:
+        if self._st is None:
+            self._records.append(fd)
+            return []
+        ids = fd.face_ids.tolist()
+        self._faces[self._received] = (ids, np.asarray(fd.face_centre), self._slots.assign(ids))
+        self._received += 1
+        out = self._take(self._st.push(fd))
+        self.stats.solves += bool(out)
+        return out
+
+    def finish(self) -> Iterator[_Emitted]:
+        if self._st is not None:
+            out = self._take(self._st.finish())
+            self.stats.solves += -(-len(out) // self.stride)
+            yield from out
+            return
+        if not self._records:
+            return
+        for seg in full_segments(self.cfg, self._records):
+            self.stats.solves += 1
+            for j, mesh in enumerate(seg.meshes):
+                sim = {tid: rows[j] for tid, rows in seg.similarity.items()
+                       if np.all(np.isfinite(rows[j]))}
+                yield self._note(_Emitted(seg.start + j, mesh, sim, float(seg.error_px[j]), None,
+                                          bool(seg.converged)))
+
+    def _take(self, pairs) -> list[_Emitted]:
+        from .solve._modes import _paper_similarity  # the adapter's one private import
+
+        st = self._st
+        out = []
+        for (index, mesh), theta, err in zip(pairs, st.thetas, st.errors):
+            ids, centres, slots = self._faces.pop(index)
+            sim = {tid: _paper_similarity(theta[slots[tid]], centres[k])
+                   for k, tid in enumerate(ids)}
+            ok = bool(np.isfinite(err) and err <= 2.0 * self.cfg.tol_px)
+            out.append(self._note(_Emitted(index, mesh, sim, float(err), None, ok)))
+        st.thetas.clear(), st.errors.clear(), st.all_slots.clear(), st._meshes.clear()
+        return out
+
+    def _note(self, e: _Emitted) -> _Emitted:
+        self.stats.max_error_px = max(self.stats.max_error_px, e.error_px)
+        self.stats.compiles = compile_count() - self._compiles0
+        return e
+
+
+# --------------------------------------------------------------------------------------------
+# The pipeline
+# --------------------------------------------------------------------------------------------
+
+
+def _debug_mesh_size(height: int, width: int) -> tuple[int, int]:
+    """The mesh a global projection reports its warp on: 32 cells across the long side."""
+    h = max(height, width) / 32
+    return max(2, int(round(height / h)) + 1), max(2, int(round(width / h)) + 1)
+
+
+class Corrector:
+    """Correct a video frame by frame: `push(frame, focal)` and, at the end, `finish()`.
+
+    >>> c = Corrector(mode="sequential", lookahead=8)
+    >>> for frame in frames:
+    ...     for index, out, mesh, info in c.push(frame, focal):
+    ...         show(out)
+    >>> for index, out, mesh, info in c.finish():
+    ...     show(out)
+
+    Args:
+        preset: "default" or "paper" (`jaxwarp.PRESETS`), or `config`: a resolved `Config` (its
+            height and width must be the frames').
+        mode: "full" (the whole video jointly), "window", "sequential" or "per_frame" (see
+            `jaxwarp.solve`).
+        past, lookahead, stride: the window's P and K (sequential uses K only) and the frames one
+            streaming solve emits.
+        method: "ours" (default), a global projection ("perspective", "stereographic",
+            "pannini", "mercator", "zorin-barr"), "shih" (Shih et al. 2019, per frame) or
+            "shih-fir" (with the temporal FIR filter `fir_taps` on its meshes).
+        strength: 0 (no correction) to 1 (full): the mesh is blended toward the identity.
+        fit, pannini_d, zorin_barr_lambda: the global projections' settings
+            (`jaxwarp.baselines`).
+        keep_frames: full mode: keep the pushed frames to render them in `finish()` (default).
+            With False, give them again to `finish(frames_again=...)`, or get meshes only.
+        observers: `Observer`s (the debug writer, a progress bar).
+        perception: a `jaxwarp.perception.Perception` to use (default: built on first need with
+            `box_scale=face_expand`, so the face regions that lines keep out of follow the config).
+        overrides: single `Config` fields (weights, rows, cols, ...).
+    """
+
+    def __init__(self, preset: str = "default", *, config: Config | None = None,
+                 mode: str = "full", past: int = 8, lookahead: int = 8, stride: int = 1,
+                 method: str = "ours", strength: float = 1.0,
+                 fir_taps: int | Sequence[float] | None = None, fit: str = "crop",
+                 pannini_d: float = 1.0, zorin_barr_lambda: float = 0.5,
+                 keep_frames: bool = True, observers: Iterable[Observer] = (),
+                 perception=None, **overrides):
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        if fit not in B.FITS:
+            raise ValueError(f"fit must be one of {B.FITS}, got {fit!r}")
+        self.past, self.lookahead, stride = check_window(past, lookahead, stride)
+        self.stride = check_stride(stride, mode, lookahead)
+        self.strength = check_strength(strength)
+        self.method = method
+        self.mode = "per_frame" if method in ("shih", "shih-fir") else mode
+        self.fir_taps = None
+        if method == "shih-fir":
+            self.fir_taps = B.fir_taps(B.DEFAULT_FIR_TAPS if fir_taps is None else fir_taps)
+        self._global_kw = dict(fit=fit, strength=self.strength, pannini_d=pannini_d,
+                               zorin_barr_lambda=zorin_barr_lambda)
+        self.preset, self._config = preset, config
+        self.overrides = check_overrides(overrides)
+        if config is None:  # preset and overrides are checked now, on a stand-in frame size
+            make_config(preset, height=480, width=640, **self.overrides)
+        elif overrides:
+            raise ValueError("give a config or overrides, not both (config.replace(...) "
+                             "changes a config)")
+        self.keep_frames = bool(keep_frames)
+        self.observers = list(observers)
+        self._perception = perception
+        self.reset()
+
+    # -- public state --------------------------------------------------------------------------
+    @property
+    def config(self) -> Config | None:
+        """The resolved `Config` of the current video (None before its first frame)."""
+        return self.cfg
+
+    @property
+    def perception(self):
+        """The `jaxwarp.perception.Perception` in use (None until a frame needed one)."""
+        return self._perception
+
+    @property
+    def needs_solve_first(self) -> bool:
+        """Whether every frame must be pushed before the first comes out (full mode)."""
+        return self._solver_mode == "full"
+
+    @property
+    def needs_frames_again(self) -> bool:
+        """Whether `finish()` renders only frames given again (full mode, `keep_frames=False`)."""
+        return self._solver_mode == "full" and not self.keep_frames
+
+    def reset(self) -> None:
+        """Start a new video (of any size): the state goes, the models and compiled code stay."""
+        self.cfg: Config | None = None
+        self.grid: Float[np.ndarray, "R C 2"] | None = None
+        self.size: tuple[int, int] | None = None
+        self.stats = CorrectorStats()
+        self._solver = self._global = None
+        self._fir = B.FIRMeshFilter(self.fir_taps) if self.fir_taps is not None else None
+        self._pending: dict[int, FrameInfo] = {}
+        self._finished = False
+        self._solver_mode = None if self.method in B.GLOBAL_METHODS else self.mode
+        if self._perception is not None:
+            self._perception.reset()
+
+    # -- the loop ------------------------------------------------------------------------------
+    def push(self, frame: UInt8[np.ndarray, "H W 3"], focal: float, *, faces=None, mask=None,
+             lines=None, meta: Any = None) -> list[Corrected]:
+        """Correct the next frame; returns the frames whose meshes are out, in order.
+
+        `faces` (`(track_id, x0, y0, x1, y1)` boxes), `mask` ((H, W) bool) and `lines` ((L, 4)
+        segments): what is None is perceived. `meta` comes back in the frame's `FrameInfo`.
+        """
+        if self._finished:
+            raise RuntimeError("push() after finish(): call reset() to start a new video")
+        index = self.stats.frames_in
+        frame = check_frame(frame, index, self.size)
+        focal = check_focal(focal, f" (frame {index})")
+        if self.size is None:
+            self._start(*frame.shape[:2])
+            for ob in self.observers:
+                ob.started(self)
+        H, W = self.size
+        where = f" in frame {index}"
+        if faces is not None:
+            faces = validate_boxes(faces, H, W, where=where)
+        if mask is not None:
+            mask = check_mask(mask, H, W, name=f"mask of frame {index}")
+        if lines is not None:
+            lines = check_lines(lines, where=where)
+        if self._global is None:
+            faces, mask, lines = self._perceive(frame, faces, mask, lines)
+        else:
+            faces = faces or []
+            lines = np.zeros((0, 4)) if lines is None else lines
+        info = FrameInfo(index, focal, faces, lines, meta=meta)
+        self.stats.frames_in += 1
+        for ob in self.observers:
+            ob.pushed(index, frame, info, mask)
+        if self._global is not None:
+            out = self._global(frame, focal)
+            mesh = self._global.mesh(focal, *self.grid.shape[:2])
+            info.source = frame
+            return [self._emit(Corrected(index, out, mesh, info))]
+        keep = self._solver_mode != "full" or self.keep_frames
+        if keep:
+            info.source = frame
+        self._pending[index] = info
+        if self._solver_mode == "full":
+            fd = compact_frame(self.cfg, focal, faces, mask, lines)
+        else:
+            fd = frame_data(self.cfg, focal, faces, mask, lines)
+        return self._out(self._solver.push(fd))
+
+    def finish(self, frames_again: Iterable | None = None) -> Iterator[Corrected]:
+        """Yield the frames still held, in order (full mode: all of them, block by block).
+
+        `frames_again`: full mode without `keep_frames`: the frames once more, in order, each a
+        frame or a `(frame, meta)` pair (`meta` then replaces the one given to `push`); they are
+        rendered as their meshes come out. Without them, full mode yields meshes with
+        `frame=None`. Iterate it to the end: the last frames come out only then.
+        """
+        if self._finished:
+            return
+        self._finished = True
+        if frames_again is not None and not self.needs_frames_again:
+            raise ValueError("frames_again is for full mode with keep_frames=False: this "
+                             "Corrector holds the frames itself")
+        for ob in self.observers:
+            ob.finishing(self)
+        again = iter(frames_again) if frames_again is not None else None
+        if self._solver is not None:
+            for e in self._solver.finish():
+                for rec in self._out([e], again):
+                    yield rec
+        if self._fir is not None:
+            for index, mesh in self._fir.finish():
+                yield self._render(index, mesh, again)
+        if again is not None and next(again, None) is not None:
+            raise ValueError(f"frames_again holds more frames than the {self.stats.frames_in} "
+                             f"pushed")
+        if self._pending:
+            raise RuntimeError(f"the solver returned no mesh for {len(self._pending)} frame(s)")
+        self._summarise()
+        for ob in self.observers:
+            ob.finished(self.stats)
+
+    # -- internals -----------------------------------------------------------------------------
+    def _start(self, height: int, width: int) -> None:
+        """The first frame of a video: its size fixes the config, the grid and the solver."""
+        if self.method in B.GLOBAL_METHODS:
+            self._global = B.GlobalWarp(self.method, height, width, **self._global_kw)
+            self.grid = uniform_grid(height, width, *_debug_mesh_size(height, width))
+            self.size = (height, width)
+            return
+        cfg = self._config
+        if cfg is None:
+            cfg = make_config(self.preset, height=height, width=width, **self.overrides)
+        elif (cfg.height, cfg.width) != (height, width):
+            raise ValueError(f"config is for {cfg.width}x{cfg.height} frames, frame 0 is "
+                             f"{width}x{height}")
+        self._solver = _MeshSolver(cfg, self.mode, self.past, self.lookahead, self.stride)
+        self.cfg, self.size = cfg, (height, width)
+        self.grid = uniform_grid(height, width, cfg.rows, cfg.cols)
+
+    def _perceive(self, frame, faces, mask, lines):
+        """Faces, mask and lines of the frame: those given, the rest perceived."""
+        if faces is not None and mask is not None and lines is not None:
+            return faces, mask, lines
+        p = self._perception
+        if p is None:
+            from .perception import Perception  # the ONNX models: only when needed
+
+            p = self._perception = Perception(box_scale=self.cfg.face_expand)
+        if faces is None and mask is None and lines is None:
+            obs = p.process(frame)
+            H, W = self.size
+            return (validate_boxes(obs.faces, H, W), np.asarray(obs.mask, bool),
+                    check_lines(obs.lines))
+        from .perception import face_region
+
+        if faces is None:
+            faces = validate_boxes(p.face_tracker.update(frame), *self.size)
+        if mask is None:
+            mask = np.asarray(p.segmenter.update(frame, faces=faces), bool)
+        if lines is None:
+            excl = face_region(faces, mask, p.box_scale)
+            lines = check_lines(p.line_tracker.update(frame, exclude=excl))
+        return faces, mask, lines
+
+    def _out(self, emitted: list[_Emitted], again: Iterator | None = None) -> list[Corrected]:
+        """Solver output -> FIR (shih-fir) -> blend and render."""
+        recs = []
+        for e in emitted:
+            info = self._pending[e.index]
+            info.similarity, info.error_px = e.similarity, e.error_px
+            info.iterations, info.converged = e.iterations, e.converged
+            self.stats.converged &= e.converged
+            if self._fir is None:
+                recs.append(self._render(e.index, e.mesh, again))
+                continue
+            info.similarity = {}  # the filtered mesh is not the solve's: debug plots fit it
+            for index, mesh in self._fir.push(e.index, e.mesh):
+                recs.append(self._render(index, mesh, again))
+        return recs
+
+    def _render(self, index: int, mesh, again: Iterator | None) -> Corrected:
+        from .render import render_frame
+
+        info = self._pending.pop(index)
+        mesh = np.asarray(mesh, dtype=np.float64)
+        if self.strength != 1.0:
+            mesh = self.grid + self.strength * (mesh - self.grid)
+        frame = info.source
+        if frame is None and again is not None:
+            got = next(again, None)
+            if got is None:
+                raise ValueError(f"frames_again ended after {index} frames; "
+                                 f"{self.stats.frames_in} were pushed")
+            if isinstance(got, tuple):
+                got, info.meta = got
+            frame = info.source = check_frame(got, index, self.size)
+        out = None if frame is None else render_frame(frame, mesh)
+        return self._emit(Corrected(index, out, mesh, info))
+
+    def _emit(self, rec: Corrected) -> Corrected:
+        self.stats.frames_out += 1
+        for ob in self.observers:
+            ob.emitted(rec)
+        return rec
+
+    def _summarise(self) -> None:
+        s = self.stats
+        if self._solver is not None:
+            st = self._solver.stats
+            s.solves, s.iterations = st.solves, st.iterations
+            s.max_error_px, s.compiles = st.max_error_px, st.compiles
+            if not s.converged:
+                warnings.warn(
+                    f"jaxwarp: the mesh solve did not reach its tolerance (estimated vertex "
+                    f"error {s.max_error_px:.3g} px); raise max_iters or check the input",
+                    RuntimeWarning, stacklevel=3)
+
+
+def similarity_arrays(infos: Sequence[FrameInfo], n: int) -> dict[int, np.ndarray]:
+    """Per-frame similarities gathered per track: track id -> (n, 4), NaN where it is absent."""
+    out: dict[int, np.ndarray] = {}
+    for info in infos:
+        for tid, row in info.similarity.items():
+            if tid not in out:
+                out[tid] = np.full((n, 4), np.nan)
+            out[tid][info.index] = row
+    return out
+
+
