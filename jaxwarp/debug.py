@@ -2,8 +2,9 @@
 face's similarity parameters (a, b, t_x, t_y) over time, as in the paper's figure on coherent
 embedding.
 
-All images are RGB uint8. `DebugWriter` is what `jaxwarp correct --debug DIR` uses: it is fed one
-frame at a time and writes
+All images are RGB uint8. `DebugWriter` is what `jaxwarp correct --debug DIR` uses: an observer of
+the `jaxwarp.Corrector`, it sees every frame as it comes out, with the solver's similarities, and
+writes
 
 - `overlay_NNNNNN.png`: input with face regions, boxes and lines | output with the mesh drawn;
 - `similarity.png`: a, b, t_x, t_y of every face track against the frame index;
@@ -27,6 +28,8 @@ __all__ = [
     "label",
     "overlay_panel",
     "side_by_side",
+    "comparison_pair",
+    "SBS_GAP",
     "fit_similarity",
     "similarity_from_meshes",
     "plot_similarity",
@@ -93,17 +96,31 @@ def draw_mesh(image: np.ndarray, mesh: np.ndarray, *, color=(255, 255, 0), every
 
 
 def label(image: np.ndarray, text: str, org: tuple[float, float], *, color=(255, 255, 255),
-          bg=(0, 0, 0), scale: float | None = None) -> np.ndarray:
-    """Text on a filled box, top-left at org (in place; returns the image)."""
+          bg=(0, 0, 0), scale: float | None = None,
+          span: tuple[int, int] | None = None) -> np.ndarray:
+    """Text on a filled box, top-left at org (in place; returns the image).
+
+    The box stays inside the image and inside the columns `span` = (x0, x1) (default: the whole
+    width; a side-by-side passes its panel): the text is made smaller, and at the smallest size
+    cut short, until it fits.
+    """
     cv2 = _cv2()
+    H, W = image.shape[:2]
+    x0, x1 = span if span is not None else (0, W)
+    room = max(1, x1 - x0 - 4)
     s = scale if scale is not None else 0.5 * _scale(image)
     th = max(1, int(round(s * 2)))
     (w, h), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, s, th)
+    while w > room and (s > 0.3 or len(text) > 1):
+        if s > 0.3:
+            s, th = max(0.3, s * 0.85), 1
+        else:
+            text = text[:-2] + "." if len(text) > 2 else text[:1]
+        (w, h), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, s, th)
     x, y = int(round(org[0])), int(round(org[1]))
-    H, W = image.shape[:2]
-    x = min(max(0, x), max(0, W - w - 4))
+    x = min(max(x0, x), max(x0, x1 - w - 4))
     y = min(max(0, y), max(0, H - h - base - 4))
-    cv2.rectangle(image, (x, y), (x + w + 4, y + h + base + 4), bg, -1)
+    cv2.rectangle(image, (x, y), (x + w + 3, y + h + base + 3), bg, -1)  # corners inclusive
     cv2.putText(image, text, (x + 2, y + h + 2), cv2.FONT_HERSHEY_SIMPLEX, s, color, th,
                 cv2.LINE_AA)
     return image
@@ -169,18 +186,30 @@ def draw_lines(image: np.ndarray, lines: np.ndarray | None, *, ids: Sequence[int
 
 
 def side_by_side(left: np.ndarray, right: np.ndarray, *, gap: int = 0,
-                 labels: tuple[str, str] | None = None) -> np.ndarray:
-    """Two frames of one size next to each other (optionally labelled)."""
+                 labels: tuple[str, str] | None = None, divider=(255, 255, 255)) -> np.ndarray:
+    """Two frames of one size next to each other, `gap` px of `divider` colour between them,
+    optionally labelled (each label inside its own panel)."""
     if left.shape != right.shape:
         raise ValueError(f"side_by_side needs equal shapes, got {left.shape} and {right.shape}")
     h, w = left.shape[:2]
-    out = np.zeros((h, 2 * w + gap, 3), dtype=np.uint8)
+    out = np.empty((h, 2 * w + gap, 3), dtype=np.uint8)
+    out[:, w:w + gap] = divider
     out[:, :w] = left
     out[:, w + gap:] = right
     if labels:
-        label(out, labels[0], (6, 6))
-        label(out, labels[1], (w + gap + 6, 6))
+        label(out, labels[0], (6, 6), span=(0, w))
+        label(out, labels[1], (w + gap + 6, 6), span=(w + gap, 2 * w + gap))
     return out
+
+
+SBS_GAP = 4  # the divider of `comparison_pair`, px (even: the video stays 4:2:0)
+
+
+def comparison_pair(inp: np.ndarray, out: np.ndarray, method: str = "ours") -> np.ndarray:
+    """Input | output with labels ("input", "jaxwarp" or the method) and a divider: the
+    side-by-side of `jaxwarp correct --side-by-side` and of `jaxwarp demo`."""
+    return side_by_side(inp, out, gap=SBS_GAP,
+                        labels=("input", "jaxwarp" if method == "ours" else method))
 
 
 def overlay_panel(inp: np.ndarray, out: np.ndarray, mesh: np.ndarray | None = None, *,
@@ -297,9 +326,12 @@ def plot_similarity(similarity: Mapping[int, np.ndarray], path: str, *, fps: flo
 class DebugWriter:
     """Collects per-frame debug data while a video is processed and writes the files at the end.
 
-    `add(index, inp, out, mesh, faces, mask, lines)` is called for every frame; the overlay PNG is
-    written for every `every`-th frame; faces and meshes of all frames are kept small (the meshes
-    only of frames that get an overlay, plus what the similarity fit needs) — a few floats a frame.
+    It is a `jaxwarp.Corrector` observer (`Corrector(observers=[DebugWriter(dir, every=30)])`):
+    it keeps the subject mask of every `every`-th frame when the frame is perceived, draws that
+    frame's overlay when it comes out, and at the end writes the similarity plot and CSV from the
+    solver's own similarities (a fit of the meshes where the solver gave none: the global
+    projections and the FIR-filtered baseline) and the meshes it drew. `add(index, inp, out,
+    mesh, ...)` is the same for a caller without a Corrector. Nothing large is kept per frame.
     """
 
     def __init__(self, directory: str, *, every: int = 1, fps: float | None = None,
@@ -311,20 +343,61 @@ class DebugWriter:
         self.method = method
         self.grid = grid
         self.faces: list[list] = []
-        self._sim_rows: dict[int, dict[int, np.ndarray]] = {}
+        self._sim_rows: dict[int, dict[int, np.ndarray]] = {}  # fitted
+        self._solver_rows: dict[int, dict[int, np.ndarray]] = {}  # as the solver gave them
         self._meshes: dict[int, np.ndarray] = {}
+        self._masks: dict[int, tuple] = {}  # index -> packed mask, until the frame is drawn
         self.written: list[str] = []
 
-    def add(self, index: int, inp: np.ndarray, out: np.ndarray, mesh: np.ndarray | None = None, *,
-            faces=None, mask=None, lines=None, stereo_mesh: np.ndarray | None = None) -> None:
+    # -- as a Corrector observer ---------------------------------------------------------------
+    def started(self, corrector) -> None:
+        self.grid = corrector.grid
+
+    def pushed(self, index, frame, info, mask) -> None:
+        if index % self.every == 0 and mask is not None:
+            m = np.asarray(mask, bool)
+            self._masks[index] = (np.packbits(m), m.shape)
+
+    def finishing(self, corrector) -> None:
+        pass
+
+    def emitted(self, record) -> None:
+        info = record.info
+        packed = self._masks.pop(record.index, None)
+        mask = None
+        if packed is not None:
+            mask = np.unpackbits(packed[0])[: int(np.prod(packed[1]))].reshape(packed[1])
+            mask = mask.astype(bool)
+        self.add(record.index, info.source, record.frame, record.mesh, faces=info.faces,
+                 mask=mask, lines=info.lines, similarity=info.similarity, focal=info.focal)
+
+    def finished(self, stats) -> None:
+        self.finish(n_frames=stats.frames_out)
+
+    # -- frames --------------------------------------------------------------------------------
+    def add(self, index: int, inp: np.ndarray | None, out: np.ndarray | None,
+            mesh: np.ndarray | None = None, *, faces=None, mask=None, lines=None,
+            stereo_mesh: np.ndarray | None = None, similarity: Mapping | None = None,
+            focal: float | None = None) -> None:
+        """One frame: `similarity` (track id -> (a, b, t_x, t_y)) is the solver's; without it
+        the similarity is fitted to the mesh on the face boxes against `stereo_mesh` (or the
+        stereographic mesh of `focal`)."""
         while len(self.faces) <= index:
             self.faces.append([])
         self.faces[index] = [tuple(float(v) for v in f[:5]) for f in (faces or ())]
-        if mesh is not None and self.grid is not None and stereo_mesh is not None and faces:
-            sim = similarity_from_meshes([mesh], [faces], self.grid, [stereo_mesh])
-            for tid, arr in sim.items():
-                self._sim_rows.setdefault(tid, {})[index] = arr[0]
-        if index % self.every == 0:
+        if similarity:
+            for tid, row in similarity.items():
+                self._solver_rows.setdefault(int(tid), {})[index] = np.asarray(row, np.float64)
+        elif mesh is not None and self.grid is not None and faces:
+            if stereo_mesh is None and focal is not None and inp is not None:
+                from .projection import stereographic_mesh
+
+                stereo_mesh = stereographic_mesh(self.grid, inp.shape[0], inp.shape[1], focal)
+            if stereo_mesh is not None:
+                sim = similarity_from_meshes([mesh], [faces], self.grid, [stereo_mesh])
+                for tid, arr in sim.items():
+                    self._sim_rows.setdefault(tid, {})[index] = arr[0]
+        if index % self.every == 0 and inp is not None and out is not None:
             if mesh is not None:
                 self._meshes[index] = np.asarray(mesh, dtype=np.float32)
             img = overlay_panel(inp, out, mesh, faces=faces, mask=mask, lines=lines, index=index,
@@ -333,25 +406,36 @@ class DebugWriter:
             _write_png(p, img)
             self.written.append(p)
 
-    def similarity(self, n: int | None = None) -> dict[int, np.ndarray]:
-        n = n if n is not None else len(self.faces)
+    @staticmethod
+    def _table(rows: dict[int, dict[int, np.ndarray]], n: int) -> dict[int, np.ndarray]:
         out = {}
-        for tid, rows in self._sim_rows.items():
+        for tid, by_frame in rows.items():
             arr = np.full((n, 4), np.nan)
-            for i, v in rows.items():
+            for i, v in by_frame.items():
                 if i < n:
                     arr[i] = v
             out[tid] = arr
         return out
 
+    def similarity(self, n: int | None = None) -> dict[int, np.ndarray]:
+        """The similarities so far: track id -> (n, 4), NaN where absent; the solver's where it
+        gave them (then `solver_similarity` is True), else the fit."""
+        n = n if n is not None else len(self.faces)
+        return self._table(self._solver_rows if self.solver_similarity else self._sim_rows, n)
+
+    @property
+    def solver_similarity(self) -> bool:
+        """Whether the similarities are the solver's own (not fitted to the meshes)."""
+        return bool(self._solver_rows)
+
     def finish(self, similarity: Mapping[int, np.ndarray] | None = None,
                n_frames: int | None = None) -> list[str]:
-        """Write the similarity plot/CSV (the solver's parameters if given, else the fit) and the
-        meshes; returns the paths written."""
+        """Write the similarity plot/CSV (`similarity` if given, else the solver's, else the fit)
+        and the meshes; returns the paths written."""
         n = n_frames if n_frames is not None else len(self.faces)
         sim = {int(k): np.asarray(v) for k, v in (similarity or {}).items()} or self.similarity(n)
         title = None
-        if not similarity:
+        if not similarity and not self.solver_similarity:
             title = ("Similarity of each face over time (least-squares fit of the mesh to the "
                      "stereographic mesh on the face box)")
         p = plot_similarity(sim, os.path.join(self.dir, "similarity.png"), fps=None, title=title)

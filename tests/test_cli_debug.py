@@ -66,3 +66,30 @@ def test_plot_and_writer(tmp_path):
     assert sum(p.endswith(".png") and "overlay" in p for p in paths) == 3
     fitted = w.similarity(5)[7]
     assert np.allclose(fitted[:, 2], np.arange(5), atol=1e-9)  # t_x follows the shift
+
+
+def test_labels_stay_inside_their_panel():
+    grey = np.full((24, 32, 3), 100, np.uint8)
+    out = D.side_by_side(grey, grey, gap=4, divider=(0, 0, 255),
+                         labels=("frame 12  input: face regions, boxes, lines", "output: mesh"))
+    assert np.all(out[:, 32:36] == (0, 0, 255))  # nothing drawn over the divider
+    for panel in (out[:, :32], out[:, 36:]):
+        assert (panel.min(axis=-1) > 150).any()  # white text in each panel
+        assert (panel.max(axis=-1) == 0).any()  # on its black box
+    corner, free = (np.full((40, 60, 3), 100, np.uint8) for _ in range(2))
+    D.label(corner, "id 12", (55, 35))  # asked for at the corner: moved inside, whole
+    D.label(free, "id 12", (2, 2))
+
+    def box(img):
+        ys, xs = np.nonzero(img.max(axis=-1) == 0)
+        return xs.min(), xs.max(), ys.min(), ys.max()
+
+    x0, x1, y0, y1 = box(corner)
+    fx0, fx1, fy0, fy1 = box(free)
+    assert (x1, y1) == (59, 39) and (x1 - x0, y1 - y0) == (fx1 - fx0, fy1 - fy0)
+
+
+def test_overlay_of_a_tiny_frame_keeps_its_labels_apart():
+    frame = np.full((24, 32, 3), 100, np.uint8)
+    ov = D.overlay_panel(frame, frame, uniform_grid(24, 32, 3, 3), index=7)
+    assert ov.shape == (24, 68, 3) and np.all(ov[:, 32:36] == 255)
