@@ -58,16 +58,22 @@ def test_rotation_is_kept(tmp_path, rotation):
     assert oi.frame_count == 4 and oi.has_audio
 
 
-def test_side_by_side_video(clip, tmp_path):
+def test_side_by_side_video_is_the_demos_labelled_pair(clip, tmp_path):
+    from jaxwarp.debug import SBS_GAP, comparison_pair
+
     out = str(tmp_path / "out.mp4")
-    assert main(["correct", clip, out, "--fov", "100", "--method", "mercator",
+    assert main(["correct", clip, out, "--fov", "100", "--method", "mercator", "--crf", "0",
                  "--side-by-side"] + FAST) == 0
     sbs = str(tmp_path / "out_side_by_side.mp4")
     si = V.probe(sbs)
-    assert (si.width, si.height) == (128, 48) and si.frame_count == 10 and si.has_audio
-    frames = V.read_video(sbs)
-    left = V.read_video(clip)
-    assert np.abs(frames[:, :, :64].astype(int) - left.astype(int)).mean() < 6
+    assert (si.width, si.height) == (128 + SBS_GAP, 48) and si.frame_count == 10 and si.has_audio
+    got = V.read_video(sbs).astype(int)
+    want = np.stack([comparison_pair(a, b, "mercator")
+                     for a, b in zip(V.read_video(clip), V.read_video(out))]).astype(int)
+    assert np.abs(got - want).mean() < 3  # coding noise only
+    assert got[:, :, 64:64 + SBS_GAP].min() > 200  # the divider
+    assert (np.abs(got - np.concatenate([V.read_video(clip), np.zeros((10, 48, SBS_GAP, 3),
+                                         np.uint8) + 255, V.read_video(out)], 2)) > 60).any()
 
 
 def test_image_sequence_to_video_and_folder(tmp_path):

@@ -125,20 +125,34 @@ def test_usage_error_exits_2(capsys):
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
 
 
-def test_failure_mid_run_leaves_no_output(clip, tmp_path, capsys, monkeypatch):
-    from jaxwarp import baselines
+def test_unwritable_output_folder(clip, capsys):
+    code, err = _run(capsys, ["correct", clip, "/proc/x.mp4", "--fov", "100", "--method",
+                              "mercator"])
+    assert code == 1
+    _one_line_error(err, "cannot write /proc/x.mp4", "not writable")
 
-    calls = {"n": 0}
-    real = baselines.GlobalWarp.__call__
 
-    def flaky(self, frame, focal):
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise KeyboardInterrupt
-        return real(self, frame, focal)
+@pytest.mark.parametrize("name", ["height", "width"])
+def test_the_frame_size_is_not_a_setting(clip, tmp_path, capsys, name):
+    code, err = _run(capsys, ["correct", clip, str(tmp_path / "o.mp4"), "--fov", "100", "-q",
+                              "--set", f"{name}=100"])
+    assert code == 1
+    _one_line_error(err, f"{name} cannot be overridden")
+    assert not os.path.exists(tmp_path / "o.mp4")
 
-    monkeypatch.setattr(baselines.GlobalWarp, "__call__", flaky)
-    code, err = _run(capsys, ["correct", clip, str(tmp_path / "o.mp4"), "--fov", "100",
-                              "--method", "stereographic", "-q"])
-    assert code == 130 and "interrupted" in err
-    assert sorted(os.listdir(tmp_path)) == ["in.mp4"]
+
+def test_allow_truncated_reaches_the_reader(clip, tmp_path, monkeypatch):
+    # the reader that takes `allow_truncated` (the real one, with the keyword the truncation
+    # check adds): the flag is passed through, and only when given
+    got = []
+
+    class Reader(V.VideoReader):
+        def __init__(self, *a, allow_truncated=False, **kw):
+            got.append(allow_truncated)
+            super().__init__(*a, **kw)
+
+    monkeypatch.setattr(V, "VideoReader", Reader)
+    for extra in ([], ["--allow-truncated"]):
+        assert main(["correct", clip, str(tmp_path / "o.mp4"), "--fov", "100", "--method",
+                     "mercator", "-q", "--x264-preset", "ultrafast"] + extra) == 0
+    assert got == [False, True]

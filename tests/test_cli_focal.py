@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from jaxwarp.cli import CLIError, build_parser, _focal_from_args, read_focal_file
+from jaxwarp.cli import CLIError, build_parser, focal_from_args, read_focal_file
 from jaxwarp.projection import focal_from_35mm, focal_from_fov
 
 H, W = 1080, 1920
@@ -21,17 +21,17 @@ def _args(*argv):
     (["--focal-35mm", "16"], focal_from_35mm(16, H, W)),
 ])
 def test_the_three_ways_to_give_the_focal(argv, expected):
-    f, src = _focal_from_args(_args(*argv), H, W)
+    f, src = focal_from_args(_args(*argv), H, W)
     assert f == pytest.approx(expected) and argv[0] in src
 
 
 def test_diagonal_fov_round_trip():
-    f, _ = _focal_from_args(_args("--fov", "90"), H, W)
+    f, _ = focal_from_args(_args("--fov", "90"), H, W)
     assert 2 * math.degrees(math.atan(0.5 * math.hypot(W, H) / f)) == pytest.approx(90)
 
 
 def test_no_focal_gives_none():
-    assert _focal_from_args(_args(), H, W)[0] is None
+    assert focal_from_args(_args(), H, W)[0] is None
 
 
 def test_plain_focal_file_holds_its_last_value(tmp_path):
@@ -76,5 +76,5 @@ def test_metadata_35mm_focal_is_used_for_videos():
     info = VideoInfo("x.mov", W, H, Fraction(30), Fraction(1, 600), 1, True, 1.0, 0, "h264",
                      "yuv420p", None, "mov",
                      metadata={"com.apple.quicktime.camera.focal_length.35mm_equivalent": "13"})
-    f, src = _focal_from_args(_args(), H, W, info=info)
+    f, src = focal_from_args(_args(), H, W, info=info)
     assert f == pytest.approx(focal_from_35mm(13, H, W)) and "metadata" in src

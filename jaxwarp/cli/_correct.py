@@ -1,0 +1,182 @@
+"""`jaxwarp correct IN OUT`: a video, an image sequence or a photo through one `Corrector`.
+
+Videos are streamed. `--mode window`, `sequential` and `per_frame` make one pass holding about
+past + lookahead frames. `--mode full` makes two: the first decodes and perceives, keeping a
+compact record per frame; then the joint solve runs block by block, and each block's frames are
+decoded again, rendered and written as it is solved, so memory stays flat in the video's length.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+from .. import video as V
+from ..pipeline import Corrector, Observer, Progress
+from ..projection import fov_from_focal
+from ..solve import check_stride
+from ._common import CLIError, say
+from ._focal import focal_from_args, focal_schedule
+from ._io import Meta, Sink, check_paths, open_source
+from ._signals import check
+from ._undistort import make_undistorter
+
+__all__ = ["cmd_correct", "make_corrector", "check_options", "debug_every"]
+
+
+def debug_every(n_frames: int | None, every: int | None) -> int:
+    """The frames between two --debug overlays: --debug-every, else every 15th, and on a long
+    video fewer, about 50 overlays in all."""
+    if every is not None:
+        return every
+    return max(15, math.ceil((n_frames or 0) / 50))
+
+
+def check_options(args) -> None:
+    """The method options that need no file: checked before anything is read."""
+    if not (0.0 <= args.strength <= 1.0):
+        raise CLIError(f"--strength must be in [0, 1], got {args.strength:g}")
+    if args.past < 0 or args.lookahead < 0:
+        raise CLIError("--past and --lookahead must be >= 0")
+    if args.debug_every is not None and args.debug_every < 1:
+        raise CLIError(f"--debug-every must be >= 1, got {args.debug_every}")
+    try:
+        check_stride(args.stride, args.mode, args.lookahead)
+    except ValueError as exc:
+        raise CLIError(f"--stride: {exc} (--mode {args.mode})") from exc
+
+
+def make_corrector(args, *, mode: str | None = None, observers=(), keep_frames: bool = True):
+    """The `Corrector` that the options ask for, or a one-line error."""
+    check_options(args)
+    mode = mode or args.mode
+    try:
+        return Corrector(
+            args.preset, mode=mode, past=args.past, lookahead=args.lookahead,
+            stride=args.stride if mode == args.mode else 1, method=args.method,
+            strength=args.strength, fir_taps=args.fir_taps, fit=args.fit,
+            pannini_d=args.pannini_d, zorin_barr_lambda=args.zorin_barr_lambda,
+            keep_frames=keep_frames, observers=observers, **(args.set or {}))
+    except (TypeError, ValueError) as exc:
+        raise CLIError(str(exc)) from exc
+
+
+class _Announce(Observer):
+    """Says what the run is doing where the progress bar does not show it."""
+
+    def __init__(self, args):
+        self.args = args
+
+    def finishing(self, corrector) -> None:
+        if corrector.needs_solve_first:
+            say(self.args, f"solving {corrector.stats.frames_in} frames jointly (mode full) "
+                           f"and rendering")
+
+
+def cmd_correct(args) -> int:
+    inp, out = args.input, args.output
+    check_options(args)
+    check_paths(inp, out)
+    if V.is_image_path(inp) and os.path.isfile(inp):
+        return _correct_photo(args)
+    src = open_source(args)
+    und = make_undistorter(args, src.width, src.height)
+    focal_at, focal_desc = focal_schedule(args, src, und)
+    say(args, f"{inp}: {src.width}x{src.height}, {src.n} frames at {float(src.fps):.3f} fps; "
+              f"focal {focal_desc}; method {args.method}"
+              + (f", mode {args.mode}" if args.method == "ours" else ""))
+    observers = [Progress(src.n, disable=args.quiet), _Announce(args)]
+    debug = None
+    if args.debug:
+        from ..debug import DebugWriter
+
+        debug = DebugWriter(args.debug, every=debug_every(src.n, args.debug_every),
+                            fps=float(src.fps), method=args.method)
+        observers.append(debug)
+    corrector = make_corrector(args, observers=observers, keep_frames=False)
+    sink = Sink(out, src, args)
+    try:
+        _run(corrector, src, sink, und, focal_at, inp)
+        sink.close()
+    except BaseException:
+        sink.abort()
+        raise
+    finally:
+        observers[0].close()
+    st = corrector.stats
+    if src.info is not None and st.frames_out != src.n:
+        say(args, f"note: decoded {st.frames_out} frames, the container said {src.n}")
+    solved = ""
+    if corrector.config is not None:
+        solved = (f"; {st.solves} solve{'s' * (st.solves != 1)}, largest estimated vertex error "
+                  f"{st.max_error_px:.2g} px")
+        if not st.converged:
+            say(args, "warning: the solver did not fully converge")
+    say(args, f"wrote {out} ({st.frames_out} frames{solved})"
+              + (f" and {sink.sbs_path}" if sink.sbs else ""))
+    if debug is not None:
+        say(args, f"debug files in {args.debug}")
+    return 0
+
+
+def _run(corrector, src, sink, und, focal_at, inp: str) -> None:
+    """Every frame through the corrector; full mode: the frames again for the second pass."""
+    originals = sink.wants_originals
+
+    def decoded():
+        for i, (img, pts) in enumerate(src.frames()):
+            check()  # the safe points: between frames
+            yield i, (und(img) if und is not None else img), Meta(pts, img if originals else None)
+
+    full = corrector.needs_frames_again
+    for i, frame, meta in decoded():
+        if full:
+            meta = Meta(meta.pts, None)  # the first pass keeps nothing big
+        for rec in corrector.push(frame, focal_at(i), meta=meta):
+            sink.write(rec)
+    if corrector.stats.frames_in == 0:
+        raise CLIError(f"{inp} has no decodable frames")
+    again = ((frame, meta) for _, frame, meta in decoded()) if full else None
+    try:
+        for rec in corrector.finish(frames_again=again):
+            check()
+            sink.write(rec)
+    except ValueError as exc:  # the second pass decoded another number of frames
+        raise CLIError(f"{inp}: {exc}") from exc
+
+
+def _correct_photo(args) -> int:
+    if not V.is_image_path(args.output):
+        raise CLIError(f"a photo's output must be an image file ({', '.join(V.IMAGE_EXTENSIONS)})")
+    original = img = V.read_image(args.input)
+    h, w = img.shape[:2]
+    und = make_undistorter(args, w, h)
+    focal, source = focal_from_args(args, h, w, exif_source=args.input)
+    if und is not None:
+        img = und(img)
+        if focal is None:
+            focal, source = und.focal, "undistortion camera matrix"
+    if focal is None:
+        raise CLIError(f"no focal length for {args.input}: no EXIF focal; give --fov, "
+                       f"--focal-px or --focal-35mm")
+    say(args, f"focal {focal:.1f} px ({source}), diagonal FOV "
+              f"{fov_from_focal(focal, h, w):.1f} deg")
+    observers = []
+    if args.debug:
+        from ..debug import DebugWriter
+
+        observers.append(DebugWriter(args.debug, every=1, method=args.method))
+    # one frame: the joint solve of `correct_image` (lines included), whatever --mode says
+    corrector = make_corrector(args, mode="full", observers=observers)
+    recs = corrector.push(img, focal)
+    recs += list(corrector.finish())
+    check()
+    out = recs[0].frame
+    V.write_image(args.output, out, exif_from=args.input)
+    if args.side_by_side is not None:
+        from ..debug import comparison_pair
+
+        sbs = args.side_by_side or os.path.splitext(args.output)[0] + "_side_by_side.png"
+        V.write_image(sbs, comparison_pair(original, out, args.method))
+    say(args, f"wrote {args.output}")
+    return 0
