@@ -1,13 +1,13 @@
-"""A low-latency pipeline built from jaxwarp's pieces, one frame at a time.
+"""A low-latency pipeline for a camera or an editing tool that owns its loop, one frame at a time.
 
     python examples/stream.py in.mp4 out.mp4 --fov 103 [--lookahead 8] [--stride 1]
     python examples/stream.py                  # the demo's synthetic clip, into stream_out.mp4
 
-This is what `jaxwarp correct --mode sequential` does, written out for a camera or editing
-pipeline that owns its own loop: each decoded frame goes through perception (faces with track
-ids, the subject mask, tracked lines), is reduced to mesh-level data (`frame_data`), and is pushed
-into a `StreamingSolver`. The solver hands back frame n's mesh once frame n + lookahead has
-arrived; that frame is rendered and written. Only the frames whose meshes are not out yet are
+This is what `jaxwarp correct --mode sequential` does, written out: each decoded frame is pushed
+into a `jaxwarp.Corrector`, which perceives it (faces with track ids, the subject mask, tracked
+lines), reduces it to mesh-level data, solves and renders. Frame n comes back once frame
+n + lookahead has arrived, with its mesh and what the solve reported; it is written with the
+timestamp that travelled along with it (`meta`). Only the frames whose meshes are not out yet are
 held, so memory does not grow with the video. Audio, fps, timestamps and rotation come from the
 input (`source=`), and the output appears under its name only when it is complete.
 """
@@ -20,35 +20,26 @@ import sys
 import tempfile
 
 import jaxwarp
-from jaxwarp import render, video
-from jaxwarp.perception import Perception
+from jaxwarp import video
 from jaxwarp.projection import focal_from_fov
 
 
-def correct_stream(src: str, dst: str, fov: float, lookahead: int = 8, stride: int = 1) -> int:
-    """Correct `src` into `dst` in one pass; returns the number of frames written."""
+def correct_stream(src: str, dst: str, fov: float, lookahead: int = 8, stride: int = 1,
+                   **settings) -> int:
+    """Correct `src` into `dst` in one pass; returns the number of frames written. `settings`
+    are `Config` fields (e.g. rows=33, cols=45 for a coarser, faster mesh)."""
     info = video.probe(src)
     width, height = info.display_size
     focal = focal_from_fov(fov, height, width)
-    cfg = jaxwarp.make_config("default", height=height, width=width)
-    perception = Perception()
-    solver = jaxwarp.StreamingSolver(cfg, mode="sequential", lookahead=lookahead, stride=stride)
-    pending = {}  # index -> (frame, pts), until its mesh comes out
-
+    corrector = jaxwarp.Corrector(mode="sequential", lookahead=lookahead, stride=stride,
+                                  **settings)
     with video.VideoReader(src, upright=True, info=info) as reader, video.VideoWriter(
             dst, width, height, source=info, upright=True, preset="veryfast") as writer:
-
-        def write(emitted):
-            for index, mesh in emitted:
-                frame, pts = pending.pop(index)
-                writer.write(render.render_frame(frame, mesh), pts=pts)
-
-        for index, fr in enumerate(reader.frames()):
-            obs = perception.process(fr.image)
-            pending[index] = (fr.image, fr.pts)
-            fd = jaxwarp.frame_data(cfg, focal, obs.faces, obs.mask, obs.lines)
-            write(solver.push(fd))
-        write(solver.finish())
+        for fr in reader.frames():
+            for index, frame, mesh, frame_info in corrector.push(fr.image, focal, meta=fr.pts):
+                writer.write(frame, pts=frame_info.meta)
+        for index, frame, mesh, frame_info in corrector.finish():
+            writer.write(frame, pts=frame_info.meta)
         return writer.frames_written
 
 

@@ -21,10 +21,11 @@ def _example():
 
 
 def test_stream_example_keeps_every_frame_and_the_audio(tmp_path):
-    scene = make_scene(320, 240, 7, heads=2, fov=105.0, seed=0)
-    src = tone_clip(str(tmp_path / "in.mp4"), list(scene.frames), width=320, height=240)
+    # the command-line tests' clip and mesh (a 7 x 9 mesh: the compile is shared)
+    scene = make_scene(160, 120, 7, heads=2, fov=105.0, seed=0, head_size=(200, 240), motion=0.3)
+    src = tone_clip(str(tmp_path / "in.mp4"), list(scene.frames), width=160, height=120)
     dst = str(tmp_path / "out.mp4")
-    n = _example().correct_stream(src, dst, fov=105.0, lookahead=2)
+    n = _example().correct_stream(src, dst, fov=105.0, lookahead=2, rows=7, cols=9)
     si, oi = video.probe(src), video.probe(dst, exact_count=True)
     assert n == oi.frame_count == si.frame_count == 7
     assert oi.fps == si.fps and oi.display_size == si.display_size
