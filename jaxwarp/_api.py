@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 from jaxtyping import Bool, Float, UInt8
@@ -11,7 +12,7 @@ from ._checks import (check_count, check_focals, check_frames, check_lines, chec
                       check_overrides, check_focal)
 from ._config import Config
 from .energy import validate_boxes
-from .pipeline import Corrector, similarity_arrays
+from .pipeline import Corrector, Observer, similarity_arrays
 
 __all__ = ["CorrectionResult", "correct_video", "correct_image", "check_frames", "check_focal"]
 
@@ -51,7 +52,8 @@ class CorrectionResult:
 def correct_video(frames: UInt8[np.ndarray, "N H W 3"], focal, *, faces=None,
                   masks: Bool[np.ndarray, "N H W"] | None = None, lines=None, mode: str = "full",
                   past: int = 8, lookahead: int = 8, preset: str = "default", stride: int = 1,
-                  strength: float = 1.0, **overrides) -> CorrectionResult:
+                  strength: float = 1.0, observers: Sequence[Observer] = (),
+                  **overrides) -> CorrectionResult:
     """Correct the face distortion of a wide-angle video.
 
     Args:
@@ -67,6 +69,8 @@ def correct_video(frames: UInt8[np.ndarray, "N H W 3"], focal, *, faces=None,
             is about S times faster; frame n + j of a run sees lookahead - j frames ahead.
         preset: "default" or "paper"; `overrides` set single `Config` fields (weights, rows, cols).
         strength: 0 (no correction) to 1 (full).
+        observers: `jaxwarp.Observer`s of the `Corrector` (a `jaxwarp.Progress` bar, the
+            `jaxwarp.debug.DebugWriter`).
 
     Every argument is checked before any work starts. This is a loop over a `Corrector`.
     """
@@ -74,7 +78,7 @@ def correct_video(frames: UInt8[np.ndarray, "N H W 3"], focal, *, faces=None,
     n, H, W = frames.shape[:3]
     focals = check_focals(focal, n)
     corrector = Corrector(preset, mode=mode, past=past, lookahead=lookahead, stride=stride,
-                          strength=strength, **check_overrides(overrides))
+                          strength=strength, observers=observers, **check_overrides(overrides))
     faces = check_count("faces", faces, n)
     lines = check_count("lines", lines, n)
     if faces is not None:

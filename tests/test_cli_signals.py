@@ -88,3 +88,23 @@ def test_ctrl_c_during_the_solve_exits_130_cleanly(tmp_path):
     assert rc == 130, text[-3000:]
     assert "Fatal Python error" not in text and "interrupted; no output written" in text
     assert sorted(os.listdir(tmp_path)) == ["in.mp4"]
+
+
+def test_the_demo_stops_at_the_next_frame_too(tmp_path, capsys, monkeypatch):
+    from jaxwarp import render
+
+    calls = {"n": 0}
+    real = render.render_frame
+
+    def render_then_signal(frame, mesh, **kw):  # the real renderer; SIGINT after frame 1
+        calls["n"] += 1
+        if calls["n"] == 2:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real(frame, mesh, **kw)
+
+    monkeypatch.setattr(render, "render_frame", render_then_signal)
+    d = tmp_path / "demo"
+    assert main(["demo", "--out-dir", str(d), "-q", "--size", "160x120", "--frames", "4",
+                 "--set", "rows=13", "--set", "cols=17"]) == 130
+    assert calls["n"] == 2 and "interrupted" in capsys.readouterr().err
+    assert sorted(os.listdir(d)) == ["input.mp4"]  # the clip it made, and nothing after it

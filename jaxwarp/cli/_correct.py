@@ -18,7 +18,7 @@ from ..solve import check_stride
 from ._common import CLIError, say
 from ._focal import focal_from_args, focal_schedule
 from ._io import Meta, Sink, check_paths, open_source
-from ._signals import check
+from ._signals import Checkpoints, check
 from ._undistort import make_undistorter
 
 __all__ = ["cmd_correct", "make_corrector", "check_options", "debug_every"]
@@ -85,7 +85,7 @@ def cmd_correct(args) -> int:
     say(args, f"{inp}: {src.width}x{src.height}, {src.n} frames at {float(src.fps):.3f} fps; "
               f"focal {focal_desc}; method {args.method}"
               + (f", mode {args.mode}" if args.method == "ours" else ""))
-    observers = [Progress(src.n, disable=args.quiet), _Announce(args)]
+    observers = [Progress(src.n, disable=args.quiet), _Announce(args), Checkpoints()]
     debug = None
     if args.debug:
         from ..debug import DebugWriter
@@ -161,7 +161,7 @@ def _correct_photo(args) -> int:
                        f"--focal-px or --focal-35mm")
     say(args, f"focal {focal:.1f} px ({source}), diagonal FOV "
               f"{fov_from_focal(focal, h, w):.1f} deg")
-    observers = []
+    observers = [Checkpoints()]
     if args.debug:
         from ..debug import DebugWriter
 

@@ -14,6 +14,7 @@ from .. import baselines as B
 from .. import video as V
 from ..projection import fov_from_focal
 from ._common import CLIError, say
+from ._signals import Checkpoints
 
 __all__ = ["cmd_demo", "comparison_grid"]
 
@@ -46,7 +47,7 @@ def cmd_demo(args) -> int:
     try:
         res = correct_video(frames, focal, faces=scene.faces, masks=scene.masks,
                             lines=scene.lines, mode=args.mode, strength=args.strength,
-                            preset=args.preset, **(args.set or {}))
+                            preset=args.preset, observers=[Checkpoints()], **(args.set or {}))
     except (TypeError, ValueError) as exc:
         raise CLIError(str(exc)) from exc
     info = V.probe(p_in)

@@ -18,7 +18,7 @@ import signal
 import sys
 import threading
 
-__all__ = ["Interrupted", "DeferredSignals", "check"]
+__all__ = ["Interrupted", "DeferredSignals", "check", "Checkpoints"]
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _active: list["DeferredSignals"] = []
@@ -80,3 +80,23 @@ def check() -> None:
     `DeferredSignals` (nothing happens without one)."""
     if _active:
         _active[-1].check()
+
+
+class Checkpoints:
+    """A `jaxwarp.Corrector` observer whose every call is a safe point (`check()`): a loop that
+    only drives a Corrector (the demo, through `correct_video`) stops at its next frame."""
+
+    def started(self, corrector) -> None:
+        check()
+
+    def pushed(self, index, frame, info, mask) -> None:
+        check()
+
+    def finishing(self, corrector) -> None:
+        check()
+
+    def emitted(self, record) -> None:
+        check()
+
+    def finished(self, stats) -> None:
+        check()
