@@ -24,7 +24,8 @@ class CorrectionResult:
     Attributes:
         frames: (N, H, W, 3) uint8 RGB, the corrected video, the same size as the input.
         meshes: (N, rows, cols, 2) float, the output position (x, y) of every vertex of `grid`.
-        grid: (rows, cols, 2), the uniform source grid: vertex (r, c) at (c W/(cols-1), r H/(rows-1)).
+        grid: (rows, cols, 2), the uniform source grid: vertex (r, c) at
+            (c W/(cols-1), r H/(rows-1)).
         converged: whether every solve met its tolerance (a warning is raised when not).
         error_px: (N,) the estimated largest vertex error of the solve behind each frame.
         similarity: track_id -> (N, 4) the face's (a, b, t_x, t_y) (Eq. face_affine), NaN where

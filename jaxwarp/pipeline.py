@@ -54,7 +54,7 @@ class FrameInfo:
         index: the frame's position in the video (0, 1, ...).
         focal: its focal length in px.
         faces: the `(track_id, x0, y0, x1, y1)` boxes used (given or detected; clipped).
-        lines: (L, 4) the line segments used.
+        lines: (L, 4) the line segments used (in full mode the compact record's float32 copy).
         similarity: track id -> (a, b, t_x, t_y), the face's similarity in the paper's convention
             (Eq. face_affine) as the solver found it; empty where the solver gave none (the
             global projections, the FIR-filtered meshes of `shih-fir`).
@@ -418,6 +418,7 @@ class Corrector:
         self._pending[index] = info
         if self._solver_mode == "full":
             fd = compact_frame(self.cfg, focal, faces, mask, lines)
+            info.lines = fd.lines  # the record's float32 copy: a long video keeps one, not two
         else:
             fd = frame_data(self.cfg, focal, faces, mask, lines)
         return self._out(self._solver.push(fd))

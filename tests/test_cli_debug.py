@@ -1,7 +1,6 @@
 """Debug overlays and similarity plots: drawn where they should be, readable, and correct."""
 
 import numpy as np
-import pytest
 
 from jaxwarp import debug as D
 from jaxwarp.projection import stereographic_mesh, uniform_grid
