@@ -5,15 +5,22 @@ runs `jaxwarp correct` on it in a subprocess per mode and reports each run's pea
 own, from wait4), its RSS over the run (the largest sample in each quarter of the run time), wall
 time and whether it is within the budget (default 2 GB).
 
-    python -m bench.video_memory                         # 10 min 1080p, full + window, real core
+    python -m bench.video_memory                         # 10 min 1080p, full + window
     python -m bench.video_memory --minutes 0.5 1 2 --results bench/results/video_memory.md
-    python -m bench.video_memory --core stand-in         # the I/O plumbing only (fast core)
-    python -m bench.video_memory --minutes 1 --method stereographic
+    python -m bench.video_memory --minutes 1 --method stereographic   # the I/O path alone
     python -m bench.video_memory --clip existing.mp4 --modes window
 
-`--core stand-in` swaps in the test suite's stand-in core (tests/cli_fakes.py: grid meshes, a
-roll as the renderer) so the decode / process / encode path is measured on its own; with the real
-core the perception and solver memory is included.
+The flatness check that was a test (each run is a fresh `jaxwarp correct` with the real core;
+both lengths are longer than full mode's 128-frame block, so both solve blocks of one size):
+
+    python -m bench.video_memory --frames 200 600 --width 128 --height 96 --faces 0 \
+        --modes full window --set rows=33 --set cols=45 --flat-mb 150
+
+`--flat-mb X` fails the run (exit 1) when, in a mode, the longest clip's peak RSS exceeds the
+shortest's by more than X MB: solving every frame as one block, as full mode once did, grows the
+peak by about 480 MB from 200 to 600 frames at this mesh. (A clip shorter than one block is
+solved as one smaller block, so it is no baseline: 40 against 400 frames at 256x192 and the
+default mesh differ by 300 MB in full mode for that reason alone.)
 """
 
 from __future__ import annotations
@@ -31,10 +38,6 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 from jaxwarp import video as V  # noqa: E402
 from jaxwarp.testing import tone_clip
-
-RUN_STAND_IN = ("import sys, cli_fakes; cli_fakes.install(); from jaxwarp.cli import main; "
-                "sys.exit(main(sys.argv[1:]))")
-
 
 def _face_sprite(height: int) -> tuple[np.ndarray, np.ndarray]:
     """A real face (the astronaut photo from scikit-image), `height` px tall, with a soft oval
@@ -117,19 +120,14 @@ def quarter_peaks(samples: list[tuple[float, float]], seconds: float) -> list[fl
     return out
 
 
-def run(argv: list[str], stand_in: bool, every: float = 2.0):
+def run(argv: list[str], every: float = 2.0):
     """Run the CLI in a child; returns (exit code, peak RSS MB, seconds, stderr tail, samples):
     the peak is the child's own (wait4), `samples` its RSS every `every` s as (seconds, MB)."""
     import threading
 
     env = dict(os.environ)
-    if stand_in:
-        env["PYTHONPATH"] = os.pathsep.join([os.path.join(ROOT, "tests"), ROOT,
-                                             env.get("PYTHONPATH", "")])
-        cmd = [sys.executable, "-c", RUN_STAND_IN, *argv]
-    else:
-        env["PYTHONPATH"] = os.pathsep.join([ROOT, env.get("PYTHONPATH", "")])
-        cmd = [sys.executable, "-m", "jaxwarp", *argv]
+    env["PYTHONPATH"] = os.pathsep.join([ROOT, env.get("PYTHONPATH", "")])
+    cmd = [sys.executable, "-m", "jaxwarp", *argv]
     t = time.time()
     samples: list[tuple[float, float]] = []
     done = threading.Event()
@@ -161,7 +159,9 @@ def measure(clip: str, work: str, mode: str, args) -> dict:
             "--x264-preset", "ultrafast", "--crf", "23"]
     if mode != "-":
         argv += ["--mode", mode]
-    code, peak, secs, tail, samples = run(argv, args.core == "stand-in", args.sample_every)
+    for setting in args.set or ():
+        argv += ["--set", setting]
+    code, peak, secs, tail, samples = run(argv, args.sample_every)
     n = V.probe(out).frame_count if code == 0 and os.path.exists(out) else 0
     if os.path.exists(out):
         os.remove(out)
@@ -204,8 +204,8 @@ def write_results(path: str, rows: list[dict], args, command: str, commit: str, 
         "# Peak memory of `jaxwarp correct` against the video's length",
         "",
         f"`{command}` at commit {commit}: {args.width}x{args.height} at {args.fps} fps, "
-        f"{args.faces} real faces moving across a test pattern (plus an AAC tone), core "
-        f"{args.core}, method {args.method}; {platform.machine()}, {os.cpu_count()} cores, "
+        f"{args.faces} real faces moving across a test pattern (plus an AAC tone), method "
+        f"{args.method}; {platform.machine()}, {os.cpu_count()} cores, "
         f"load average {load0[0]:.1f} / {load0[1]:.1f} / {load0[2]:.1f} at the start and "
         f"{load1[0]:.1f} / {load1[1]:.1f} / {load1[2]:.1f} at the end, "
         f"{(time.time() - t0) / 60:.0f} min in all; {_versions()}.",
@@ -239,13 +239,19 @@ def main() -> int:
     ap.add_argument("--clip", help="an existing video to measure (default: make one)")
     ap.add_argument("--minutes", type=float, nargs="+", default=[10.0],
                     help="clip lengths to make and measure (default 10)")
+    ap.add_argument("--frames", type=int, nargs="+", default=None,
+                    help="clip lengths in frames instead of --minutes")
+    ap.add_argument("--set", action="append", metavar="NAME=VALUE",
+                    help="a solver setting passed to jaxwarp correct (e.g. rows=33)")
+    ap.add_argument("--flat-mb", type=float, default=None,
+                    help="fail when a mode's peak grows by more than this from the shortest "
+                         "clip to the longest")
     ap.add_argument("--width", type=int, default=1920)
     ap.add_argument("--height", type=int, default=1080)
     ap.add_argument("--fps", type=int, default=30)
     ap.add_argument("--faces", type=int, default=2, help="real faces moving in the clip (0: none)")
     ap.add_argument("--modes", nargs="+", default=["full", "window"])
     ap.add_argument("--method", default="ours")
-    ap.add_argument("--core", choices=("real", "stand-in"), default="real")
     ap.add_argument("--budget-mb", type=float, default=2048.0)
     ap.add_argument("--workdir", default=None, help="where the clip and outputs go (default tmp)")
     ap.add_argument("--results", default=None, help="write a markdown table here")
@@ -264,7 +270,9 @@ def main() -> int:
     rows: list[dict] = []
     print(f"{'method':>14} {'mode':>8} {'frames':>7} {'seconds':>8} {'fps':>6} {'peak MB':>8}  "
           f"within {args.budget_mb:.0f} MB", flush=True)
-    for minutes in ([None] if args.clip else args.minutes):
+    lengths = args.minutes if args.frames is None else [n / (60.0 * args.fps)
+                                                         for n in args.frames]
+    for minutes in ([None] if args.clip else lengths):
         clip = args.clip or make_clip(os.path.join(work, f"clip_{minutes:g}min.mp4"), minutes,
                                       args.width, args.height, args.fps, args.faces)
         for mode in modes:
@@ -279,15 +287,24 @@ def main() -> int:
                               t0)
         if not args.clip:
             os.remove(clip)
+    flat = True
     for mode in modes:
         k = slope_mb_per_minute(rows, mode)
         if k is not None:
             print(f"{mode}: peak RSS slope {k:+.1f} MB per minute of video", flush=True)
+        runs = sorted((r["frames_in"], r["peak"]) for r in rows if r["mode"] == mode)
+        if args.flat_mb is not None and len(runs) > 1:
+            grow = runs[-1][1] - runs[0][1]
+            ok = grow <= args.flat_mb
+            flat &= ok
+            print(f"{mode}: peak {runs[0][1]:.0f} MB at {runs[0][0]} frames, {runs[-1][1]:.0f} MB "
+                  f"at {runs[-1][0]}: {grow:+.0f} MB, {'flat' if ok else 'NOT flat'} (limit "
+                  f"{args.flat_mb:g} MB)", flush=True)
     if not args.workdir:
         import shutil
 
         shutil.rmtree(work, ignore_errors=True)
-    return 0 if all(r["within"] for r in rows) else 1
+    return 0 if flat and all(r["within"] for r in rows) else 1
 
 
 if __name__ == "__main__":
