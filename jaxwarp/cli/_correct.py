@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 
 from .. import video as V
 from ..pipeline import Corrector, Observer, Progress
@@ -96,7 +97,9 @@ def cmd_correct(args) -> int:
     corrector = make_corrector(args, observers=observers, keep_frames=False)
     sink = Sink(out, src, args)
     try:
-        _run(corrector, src, sink, und, focal_at, inp)
+        with warnings.catch_warnings():  # said once below, in the command line's words
+            warnings.filterwarnings("ignore", "jaxwarp: the mesh solve", RuntimeWarning)
+            _run(corrector, src, sink, und, focal_at, inp)
         sink.close()
     except BaseException:
         sink.abort()

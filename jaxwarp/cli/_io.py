@@ -6,7 +6,7 @@ from __future__ import annotations
 import inspect
 import os
 import tempfile
-from typing import Iterator
+from typing import Iterator, NamedTuple
 
 import numpy as np
 
@@ -16,17 +16,12 @@ from ._common import CLIError
 __all__ = ["VideoSource", "SequenceSource", "open_source", "Sink", "check_paths", "Meta"]
 
 
-class Meta(tuple):
+class Meta(NamedTuple):
     """What the command line passes along with a frame: its `pts` and the decoded `original`
     (before undistortion; only kept when a side-by-side is written)."""
 
-    __slots__ = ()
-
-    def __new__(cls, pts: int | None, original: np.ndarray | None):
-        return super().__new__(cls, (pts, original))
-
-    pts = property(lambda self: self[0])
-    original = property(lambda self: self[1])
+    pts: int | None
+    original: np.ndarray | None
 
 
 def _reader_options(allow_truncated: bool) -> dict:
