@@ -125,7 +125,7 @@ def test_strength_blends_the_mesh_toward_the_grid(scene):
     meshes = {}
     for s in (0.0, 0.5, 1.0):
         c = jaxwarp.Corrector(mode="full", strength=s, **MESH)
-        _push_all(c, scene, 2)
+        _push_all(c, scene)  # all 5 frames: the block of the full-mode test (one compile)
         recs = list(c.finish())
         meshes[s] = np.stack([r.mesh for r in recs])
         if s == 0.0:
@@ -155,7 +155,7 @@ def test_global_projection_and_shih_fir(scene):
 
 
 def test_push_after_finish_and_frames_of_another_size(scene):
-    c = jaxwarp.Corrector(mode="sequential", lookahead=0, **MESH)
+    c = jaxwarp.Corrector(mode="sequential", lookahead=2, **MESH)
     _push_all(c, scene, 1)
     with pytest.raises(ValueError, match="frame 1 is 80x60"):
         c.push(scene.frames[0][:60, :80], scene.focal)
@@ -166,7 +166,7 @@ def test_push_after_finish_and_frames_of_another_size(scene):
 
 def test_reset_keeps_the_models_and_the_compiled_solves():
     sc = make_scene(160, 120, 3, heads=2, fov=105.0, seed=1, head_size=(200, 240), motion=0.3)
-    c = jaxwarp.Corrector(mode="sequential", lookahead=1, face_expand=2.5, **MESH)
+    c = jaxwarp.Corrector(mode="sequential", lookahead=2, face_expand=2.5, **MESH)
     for f in sc.frames:
         c.push(f, sc.focal)
     first = list(c.finish())
