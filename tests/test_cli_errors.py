@@ -141,18 +141,31 @@ def test_the_frame_size_is_not_a_setting(clip, tmp_path, capsys, name):
     assert not os.path.exists(tmp_path / "o.mp4")
 
 
-def test_allow_truncated_reaches_the_reader(clip, tmp_path, monkeypatch):
-    # the reader that takes `allow_truncated` (the real one, with the keyword the truncation
-    # check adds): the flag is passed through, and only when given
-    got = []
+def test_a_truncated_video_fails_unless_allowed(tmp_path, capsys):
+    # a cut mp4 whose index is at the front declares 48 frames and decodes fewer: an error
+    # with no output; with --allow-truncated the decoded frames, and one warning line
+    whole = str(tmp_path / "whole.mp4")
+    with av.open(tone_clip(str(tmp_path / "src.mp4"), 48)) as i, \
+            av.open(whole, "w", options={"movflags": "faststart"}) as o:
+        streams = {s.index: o.add_stream_from_template(s) for s in i.streams}
+        for p in i.demux():
+            if p.size:
+                p.stream = streams[p.stream.index]
+                o.mux(p)
+    data = open(whole, "rb").read()
+    cut = str(tmp_path / "cut.mp4")
+    open(cut, "wb").write(data[: len(data) // 2])
+    out = tmp_path / "o.mp4"
+    argv = ["correct", cut, str(out), "--fov", "100", "--method", "mercator", "-q",
+            "--x264-preset", "ultrafast"]
+    capsys.readouterr()
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cut.mp4" in err[0] and "48" in err[0], err
+    assert not out.exists() and not [p for p in os.listdir(tmp_path) if "partial" in p]
+    assert main(argv + ["--allow-truncated"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("jaxwarp: warning: "), err
+    n = len(V.read_video(str(out)))
+    assert 0 < n < 48
 
-    class Reader(V.VideoReader):
-        def __init__(self, *a, allow_truncated=False, **kw):
-            got.append(allow_truncated)
-            super().__init__(*a, **kw)
-
-    monkeypatch.setattr(V, "VideoReader", Reader)
-    for extra in ([], ["--allow-truncated"]):
-        assert main(["correct", clip, str(tmp_path / "o.mp4"), "--fov", "100", "--method",
-                     "mercator", "-q", "--x264-preset", "ultrafast"] + extra) == 0
-    assert got == [False, True]

@@ -3,7 +3,6 @@ a video or an image folder out, and the optional side-by-side video."""
 
 from __future__ import annotations
 
-import inspect
 import os
 import tempfile
 from typing import Iterator, NamedTuple
@@ -24,17 +23,6 @@ class Meta(NamedTuple):
     original: np.ndarray | None
 
 
-def _reader_options(allow_truncated: bool) -> dict:
-    """`allow_truncated=True` for `VideoReader` where it is asked for and the reader takes it."""
-    if not allow_truncated:
-        return {}
-    try:
-        params = inspect.signature(V.VideoReader).parameters
-    except (TypeError, ValueError):  # pragma: no cover - a reader without a signature
-        return {}
-    return {"allow_truncated": True} if "allow_truncated" in params else {}
-
-
 class VideoSource:
     """A video file, decoded upright (display orientation), one frame at a time."""
 
@@ -44,10 +32,11 @@ class VideoSource:
         self.width, self.height = self.info.display_size
         self.n = self.info.frame_count
         self.fps = self.info.fps
-        self._reader = _reader_options(allow_truncated)
+        self.allow_truncated = bool(allow_truncated)
 
     def frames(self) -> Iterator[tuple[np.ndarray, int | None]]:
-        reader = V.VideoReader(self.path, upright=True, info=self.info, **self._reader)
+        reader = V.VideoReader(self.path, upright=True, info=self.info,
+                               allow_truncated=self.allow_truncated)
         for fr in reader.frames():
             yield fr.image, fr.pts
 

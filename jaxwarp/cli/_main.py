@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 import os
 import sys
+import warnings
 from typing import Sequence
 
 from ._common import EXIT_ERROR, EXIT_USAGE, CLIError
@@ -20,6 +21,19 @@ _COMMANDS = {"correct": ("._correct", "cmd_correct"), "demo": ("._demo", "cmd_de
 def _error(msg: str) -> int:
     print(f"jaxwarp: error: {' '.join(msg.split())}", file=sys.stderr)
     return EXIT_ERROR
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """Our warnings as one line in the command line's words; others as Python shows them."""
+    text = str(message)
+    if text.startswith("jaxwarp: ") or category.__module__.startswith("jaxwarp"):
+        text = text.removeprefix("jaxwarp: ")
+        print(f"jaxwarp: warning: {' '.join(text.split())}", file=file or sys.stderr)
+    else:
+        _default_show(message, category, filename, lineno, file, line)
+
+
+_default_show = warnings.showwarning
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -38,6 +52,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .. import video as V
     from ._signals import DeferredSignals, Interrupted
 
+    warnings.showwarning = _show_warning
     try:
         module, name = _COMMANDS[args.command]
         run = getattr(importlib.import_module(module, __package__), name)
@@ -53,8 +68,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return code
     except (CLIError, V.VideoError) as exc:
         return _error(str(exc))
+    except BrokenPipeError:
+        return EXIT_ERROR
     except OSError as exc:  # a file or folder the system refused: say which, in one line
         where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
         return _error(f"{where}{exc.strerror or exc}")
-    except BrokenPipeError:
-        return EXIT_ERROR
+    finally:
+        warnings.showwarning = _default_show
