@@ -10,7 +10,22 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 __all__ = ["Config", "make_config", "PRESETS"]
+
+
+_WEIGHTS = ("face", "smooth", "edge", "boundary", "line", "coherence", "temporal", "scale")
+
+
+def _as_int(name: str, v) -> int:
+    """v as an int (an integral float is accepted), or a ValueError naming the field."""
+    if not isinstance(v, bool):
+        if isinstance(v, (int, np.integer)):
+            return int(v)
+        if isinstance(v, (float, np.floating)) and math.isfinite(v) and v == int(v):
+            return int(v)
+    raise ValueError(f"Config.{name} must be an integer, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -46,6 +61,41 @@ class Config:
     region_softness: float = 1.0
     tol_px: float = 5e-3
     max_iters: int = 400
+
+    def __post_init__(self):
+        # every check names its field: a Config built by hand is checked like make_config's
+        for name in ("height", "width", "rows", "cols", "max_iters"):
+            object.__setattr__(self, name, _as_int(name, getattr(self, name)))
+        for name in _WEIGHTS + ("face_expand", "region_softness", "tol_px"):
+            v = getattr(self, name)
+            try:
+                f = float(v)
+            except (TypeError, ValueError):
+                f = math.nan
+            if isinstance(v, bool) or not math.isfinite(f):
+                what = f"weight {name}" if name in _WEIGHTS else f"Config.{name}"
+                raise ValueError(f"{what} must be a finite number, got {v!r} (Config.{name})")
+            object.__setattr__(self, name, f)
+        if self.height < 2 or self.width < 2:
+            raise ValueError(f"frame size must be at least 2x2, got {self.width}x{self.height} "
+                             f"(Config.width x Config.height)")
+        if self.rows < 2 or self.cols < 2:
+            raise ValueError(f"mesh must be at least 2x2, got {self.cols}x{self.rows} "
+                             f"(Config.cols x Config.rows)")
+        for name in _WEIGHTS + ("region_softness",):
+            if getattr(self, name) < 0:
+                raise ValueError(f"weight {name} must be finite and >= 0, got "
+                                 f"{getattr(self, name)!r} (Config.{name})")
+        if self.boundary <= 0:
+            raise ValueError("boundary weight must be > 0 (it fixes the mesh in the frame), got "
+                             f"{self.boundary!r} (Config.boundary)")
+        if self.face_expand <= 0:
+            raise ValueError(f"Config.face_expand must be > 0, got {self.face_expand!r}")
+        if self.tol_px <= 0:
+            raise ValueError(f"Config.tol_px must be a finite number of px > 0, got "
+                             f"{self.tol_px!r}")
+        if self.max_iters <= 0:
+            raise ValueError(f"Config.max_iters must be an integer > 0, got {self.max_iters!r}")
 
     @property
     def cell(self) -> tuple[float, float]:
@@ -99,6 +149,7 @@ def make_config(preset: str = "default", *, height: int, width: int, **overrides
     """
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; choose one of {sorted(PRESETS)}")
+    height, width = _as_int("height", height), _as_int("width", width)
     if height < 2 or width < 2:
         raise ValueError(f"frame size must be at least 2x2, got {width}x{height}")
     values = dict(PRESETS[preset])
@@ -109,13 +160,4 @@ def make_config(preset: str = "default", *, height: int, width: int, **overrides
     if unknown:
         raise ValueError(f"unknown option(s) {sorted(unknown)}; valid: {sorted(fields)}")
     values.update(overrides)
-    for name in ("face", "smooth", "edge", "boundary", "line", "coherence", "temporal", "scale"):
-        v = float(values[name])
-        if not (math.isfinite(v) and v >= 0):
-            raise ValueError(f"weight {name} must be finite and >= 0, got {values[name]!r}")
-    if values["boundary"] <= 0:
-        raise ValueError("boundary weight must be > 0 (it fixes the mesh in the frame)")
-    if int(values["rows"]) < 2 or int(values["cols"]) < 2:
-        raise ValueError(f"mesh must be at least 2x2, got {values['cols']}x{values['rows']}")
-    values["rows"], values["cols"] = int(values["rows"]), int(values["cols"])
-    return Config(height=int(height), width=int(width), **values)
+    return Config(height=height, width=width, **values)  # Config checks every field

@@ -9,6 +9,7 @@ import pytest
 from jaxwarp import make_config
 from jaxwarp.energy import frame_data, rows_bucket, stack_block
 from jaxwarp.solve import SlotAssigner, face_rel, make_preconditioner, normal_mv
+from jaxwarp.solve import BlockDriver, held_after
 from jaxwarp.solve._core import _solve
 from jaxwarp.solve._normal import _bucket_up, face_window
 
@@ -72,22 +73,22 @@ def test_windowed_solve_matches_the_whole_mesh_solve():
     b = _block(jnp.float32)
     T_, F_ = b.fw.shape[:2]
     y0 = (jnp.zeros_like(b.dstereo), jnp.tile(jnp.array([1.0, 0, 0, 0]), (T_, F_, 1)))
-    a = _solve(b, y0, CFG, None)
-    c = _solve(b, y0, CFG, face_window(b))
+    a = _solve(b, y0, held_after(b, CFG), cfg=CFG, window=None)
+    c = _solve(b, y0, held_after(b, CFG), cfg=CFG, window=face_window(b))
     assert bool(a.ok) and bool(c.ok)
     assert float(jnp.abs(a.X).max()) > 1.0  # the faces are corrected
     np.testing.assert_allclose(np.asarray(c.X), np.asarray(a.X), atol=2 * CFG.tol_px)
 
 
 def test_the_window_per_block_shape_only_grows():
-    from jaxwarp.solve._core import _WINDOWS, _window
-
+    # a driver keeps the largest face window per block shape: a block of the same shape whose
+    # faces are smaller reuses it (no recompile); another driver starts afresh
     b = _block(jnp.float32)
-    key = (CFG, b.fw.shape, b.line_rows.shape)
-    _WINDOWS.pop(key, None)
-    big = _window(b, CFG)
-    # a block of the same shape whose faces are smaller keeps the larger window: no recompile
+    key = (T, F, b.line_rows.shape[3])
+    d = BlockDriver(CFG)
+    big = d._window(b, key)
     small = b.__class__(**{**{f: getattr(b, f) for f in b.__dataclass_fields__},
                           "fw": b.fw.at[..., :, 3:].set(0.0).at[..., 3:, :].set(0.0)})
     assert face_window(small) < big
-    assert _window(small, CFG) == big
+    assert d._window(small, key) == big
+    assert BlockDriver(CFG)._window(small, key) == face_window(small)

@@ -1,20 +1,20 @@
-"""Full mode in segments (`full_segments`): a long video solved in blocks of segment + margin
-frames, the frame before each block held at its emitted mesh, matches the single joint block."""
+"""Full mode on a clip longer than one block: block Gauss-Seidel with both neighbours held and a
+coarse correction in time converges to the single joint block; it emits block by block."""
 
 import numpy as np
 import pytest
 
-import jaxwarp.solve._modes as modes
 from jaxwarp import make_config
-from jaxwarp.energy import compact_frame, frame_data, rows_bucket, stack_block
-from jaxwarp.projection import focal_from_fov
-from jaxwarp.solve import full_segments, identity_start, solve_block, solve_meshes, time_bucket
+from jaxwarp.energy import compact_frame, frame_data
+from jaxwarp.projection import focal_from_fov, uniform_grid
+from jaxwarp.solve import (BlockDriver, MeshSolver, SlotAssigner, full_segments, solve_meshes,
+                           time_bucket)
+from jaxwarp.solve._gaps import MAX_GAP
 
 H, W, N = 480, 640, 150
-# The paper's weights on a coarse mesh: what a frame beyond the margin changes decays by about
-# e every 12 frames here (at the default preset's 1080p mesh it is about 50 frames).
+# The paper's weights on a coarse mesh, so that a 150-frame joint block solves in seconds
 CFG = make_config("paper", height=H, width=W, rows=13, cols=17)
-SEGMENT, MARGIN = 16, 96
+BLOCK = 32  # short blocks: five of them, and a coarse problem on every second frame
 
 
 def _faces(n: int):
@@ -44,89 +44,93 @@ def clip():
 
 
 @pytest.fixture(scope="module")
-def single(clip):
-    segs = list(full_segments(CFG, clip[0], segment=N, margin=0))
-    assert len(segs) == 1
-    return segs[0]
-
-
-def test_a_short_video_is_one_block_as_before(clip, single, monkeypatch):
+def joint(clip):
+    """The single joint block over the whole clip, solved directly by the driver."""
     fds = clip[0]
-    # one block of time_bucket(N) frames from the identity, as full mode always solved it
-    assigner = modes.SlotAssigner()
-    slots = [assigner.assign(fd.face_ids.tolist()) for fd in fds]
-    block = stack_block(CFG, fds, slots, time_bucket(N), 4, rows_bucket(fds))
-    sol = solve_block(block, identity_start(block), CFG)
-    grid = modes.uniform_grid(H, W, CFG.rows, CFG.cols)
-    np.testing.assert_allclose(single.meshes, grid + np.asarray(sol.X, np.float64)[:N],
-                               rtol=0, atol=1e-4)  # float32 runs of the same solve
-    assert single.slots == slots and single.start == 0
-    # solve_meshes goes the same way while N <= FULL_SEGMENT + FULL_MARGIN
-    monkeypatch.setattr(modes, "FULL_SEGMENT", N - modes.FULL_MARGIN)
-    res = solve_meshes(CFG, fds, mode="full")
-    np.testing.assert_allclose(res.meshes, single.meshes, rtol=0, atol=1e-4)
+    a = SlotAssigner(reserve=MAX_GAP)  # as the solver's: a track's slot waits for it a while
+    slots = [a.assign(fd.face_ids.tolist()) for fd in fds]
+    res = BlockDriver(CFG).solve(fds, slots, T=time_bucket(N))
+    return uniform_grid(H, W, 13, 17) + res.X, slots
 
 
-def test_solve_meshes_segments_a_longer_video(clip, monkeypatch):
-    fds = clip[0][:60]
-    monkeypatch.setattr(modes, "FULL_SEGMENT", 8)
-    monkeypatch.setattr(modes, "FULL_MARGIN", 24)
-    res = solve_meshes(CFG, fds, mode="full")
-    segs = list(full_segments(CFG, fds))
-    assert len(segs) == 5  # blocks at 0, 8, 16, 24; the last emits 28 frames
-    np.testing.assert_allclose(res.meshes, np.concatenate([s.meshes for s in segs]), rtol=0,
-                               atol=1e-4)
-    assert res.slots == [sl for s in segs for sl in s.slots] and res.converged
+def _full(frames, **kw):
+    s = MeshSolver(CFG, "full", n_frames=len(frames), **kw)
+    for fd in frames:
+        s.push(fd)
+    return s, list(s.finish())
 
 
-def test_segments_match_the_single_block(clip, single, monkeypatch):
-    fds = clip[0]
-    sizes = []
-    real = modes.stack_block
+def test_a_clip_up_to_one_block_is_the_joint_block(clip, joint):
+    s, out = _full(clip[0], block=N)
+    meshes = np.stack([e.mesh for e in out])
+    np.testing.assert_allclose(meshes, joint[0], rtol=0, atol=1e-4)  # the same solve
+    assert s.stats.solves == 1 and [e.index for e in out] == list(range(N))
+    assert [e.slots for e in out] == joint[1]
 
-    def recording(cfg, frames, slots, T, F, K, **kw):
-        sizes.append((len(frames), T))
-        return real(cfg, frames, slots, T, F, K, **kw)
 
-    monkeypatch.setattr(modes, "stack_block", recording)
-    segs = list(full_segments(CFG, fds, segment=SEGMENT, margin=MARGIN))
-    # blocks of segment + margin frames, all padded alike (one compile); the last emits the rest
-    T = time_bucket(SEGMENT + MARGIN)
-    assert [T_ for _, T_ in sizes] == [T] * len(sizes)
-    assert [n for n, _ in sizes] == [min(SEGMENT + MARGIN, N - s) for s in
-                                     range(0, SEGMENT * len(sizes), SEGMENT)]
-    assert [s.start for s in segs] == list(range(0, SEGMENT * len(segs), SEGMENT))
-    assert sum(len(s.meshes) for s in segs) == N
-    meshes = np.concatenate([s.meshes for s in segs])
-    diff = np.abs(meshes - single.meshes).max()
-    print(f"segmented vs single: max vertex difference {diff:.4f} px")
-    assert np.abs(single.meshes - modes.uniform_grid(H, W, 13, 17)).max() > 5.0  # real work
+def test_long_full_mode_matches_the_joint_block(clip, joint):
+    s, out = _full(clip[0], block=BLOCK)
+    meshes = np.stack([e.mesh for e in out])
+    assert np.abs(joint[0] - uniform_grid(H, W, 13, 17)).max() > 5.0  # real work
+    diff = np.abs(meshes - joint[0]).max()
+    print(f"Gauss-Seidel + coarse correction vs joint: {diff:.4f} px, {s.stats}")
     assert diff <= 0.01
-    assert [sl for s in segs for sl in s.slots] == single.slots
-    assert all(s.converged for s in segs)
+    st = s.stats
+    assert st.solves > N // BLOCK and st.converged and all(e.converged for e in out)
+    assert st.coarse_change and st.sweep_change[-1] < 0.02  # the cycles converged
+    assert all(e.error_px >= 0 for e in out)
+    assert [e.slots for e in out] == joint[1]
 
 
-def test_segments_join_into_the_solve_result(clip, single):
-    fds = clip[0]
-    segs = list(full_segments(CFG, fds, segment=SEGMENT, margin=MARGIN))
-    res = modes._join(segs, single.meshes[0] * 0, N)
-    assert res.meshes.shape == (N, 13, 17, 2) and res.error_px.shape == (N,)
-    assert sorted(res.similarity) == [0, 1, 2]
-    for tid, rows in single.similarity.items():
-        np.testing.assert_array_equal(np.isnan(res.similarity[tid]), np.isnan(rows))
-        ok = ~np.isnan(rows)
-        np.testing.assert_allclose(res.similarity[tid][ok], rows[ok], atol=0.01)
+def test_plain_sweeps_alone_do_not_get_there(clip, joint):
+    # without the coarse correction's help (one cycle) the same blocks stay well away: the
+    # coarse step is what makes long full mode exact
+    s, out = _full(clip[0], block=BLOCK, cycles=1)
+    one = np.abs(np.stack([e.mesh for e in out]) - joint[0]).max()
+    s, out = _full(clip[0], block=BLOCK)
+    assert np.abs(np.stack([e.mesh for e in out]) - joint[0]).max() < 0.5 * one
+
+
+def test_full_mode_emits_block_by_block(clip):
+    s = MeshSolver(CFG, "full", block=BLOCK)
+    for fd in clip[0][:100]:
+        assert s.push(fd) == []  # full mode emits nothing before finish()
+    it = s.finish()
+    first = next(it)
+    solves_then = s.stats.solves
+    rest = list(it)
+    assert first.index == 0 and [e.index for e in rest] == list(range(1, 100))
+    assert s.stats.solves > solves_then  # the last sweep went on after the first frame came out
+
+
+def test_long_clips_in_windows(clip, joint):
+    # a clip longer than a window is solved window by window, each with a lookahead past the
+    # frames it emits; with enough overlap the windows join up to the joint solve
+    s, out = _full(clip[0], block=BLOCK, window=96, overlap=64)
+    diff = np.abs(np.stack([e.mesh for e in out]) - joint[0]).max()
+    print(f"windows of 96 (64 lookahead) vs joint: {diff:.4f} px")
+    assert [e.index for e in out] == list(range(N)) and diff <= 0.05
 
 
 def test_compact_records_solve_like_frame_data(clip):
     fds, faces, focal = clip
-    n = 40
+    n = 70
     records = [compact_frame(CFG, focal, faces[t], None, _lines(t)) for t in range(n)]
-    a = list(full_segments(CFG, fds[:n], segment=8, margin=24))
-    b = list(full_segments(CFG, records, segment=8, margin=24))
-    assert len(a) == len(b) > 1
-    for sa, sb in zip(a, b):
-        assert np.abs(sa.meshes - sb.meshes).max() < 2e-3  # float32 segments; tol_px 1e-3
+    _, a = _full(fds[:n], block=BLOCK)
+    _, b = _full(records, block=BLOCK)
+    for ea, eb in zip(a, b):
+        assert np.abs(ea.mesh - eb.mesh).max() < 2e-3  # float32 records; tol_px 1e-3
+
+
+def test_full_segments_is_a_thin_wrapper(clip):
+    fds = clip[0][:70]
+    segs = list(full_segments(CFG, fds, segment=16, margin=16))
+    assert [s.start for s in segs] == [0, 16, 32, 48, 64]
+    res = solve_meshes(CFG, fds, mode="full")  # one block (70 <= 128 frames)
+    meshes = np.concatenate([s.meshes for s in segs])
+    assert meshes.shape == res.meshes.shape
+    assert np.abs(meshes - res.meshes).max() <= 0.01  # blocks of 32 converge to the joint block
+    assert [sl for s in segs for sl in s.slots] == res.slots
 
 
 def test_bad_segment_sizes():
@@ -134,3 +138,5 @@ def test_bad_segment_sizes():
         next(full_segments(CFG, [frame_data(CFG, 500.0)], segment=0))
     with pytest.raises(ValueError, match="no frames"):
         next(full_segments(CFG, []))
+    with pytest.raises(ValueError, match="overlap"):
+        MeshSolver(CFG, "full", window=64, overlap=64)

@@ -24,7 +24,16 @@ def _frame(t):
 
 
 def _sizes(st):
-    return {k: len(v) for k, v in vars(st).items() if isinstance(v, (list, dict))}
+    """Every list and dict on the solver and the objects it holds (the MeshSolver, its frame
+    store, slot assigner, schedule and block driver)."""
+    out = {}
+    objs = {"st": st, "solver": st.solver, "store": st.solver._store,
+            "assigner": st.solver._store.assigner, "schedule": st.solver._schedule,
+            "driver": st.solver._driver}
+    for name, obj in objs.items():
+        out.update({f"{name}.{k}": len(v) for k, v in vars(obj).items()
+                    if isinstance(v, (list, dict))})
+    return out
 
 
 @pytest.mark.parametrize("mode, past, lookahead", [("window", 2, 2), ("sequential", 0, 3)])

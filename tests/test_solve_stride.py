@@ -4,7 +4,6 @@ and S = 1 is the one-frame-per-solve stream."""
 import numpy as np
 import pytest
 
-import jaxwarp.solve._modes as modes
 from jaxwarp import make_config
 from jaxwarp.energy import frame_data
 from jaxwarp.solve import StreamingSolver, solve_meshes
@@ -29,16 +28,13 @@ def _stream(stride, lookahead=2, mode="sequential", counter=None):
     return st, per_push, last
 
 
-def test_stride_emits_runs_without_extra_delay(monkeypatch):
-    calls = []
-    real = modes.solve_block
-    monkeypatch.setattr(modes, "solve_block", lambda *a, **k: calls.append(1) or real(*a, **k))
+def test_stride_emits_runs_without_extra_delay():
     st, per_push, last = _stream(stride=3, lookahead=2)
     # frame n + 2 arriving releases n, n + 1, n + 2 together: frame 2 arrives -> 0, 1, 2
     assert per_push == [[], [], [0, 1, 2], [], [], [3, 4, 5], [], [], [6, 7, 8]]
     assert last == []
-    assert len(calls) == 3  # one solve per three frames
-    assert len(st.errors) == N and st.result(_clip()).meshes.shape == (N, 7, 9, 2)
+    assert st.solver.stats.solves == 3  # one solve per three frames
+    assert len(st.emitted) == N and st.result(_clip()).meshes.shape == (N, 7, 9, 2)
 
 
 def test_stride_one_is_the_plain_stream():

@@ -1,6 +1,35 @@
-"""One solver core (optimistix Gauss-Newton + a lineax PCG) and the modes built on it."""
+"""One solver core (optimistix Gauss-Newton + a lineax PCG), one block driver, and the modes as
+schedules of blocks over it.
 
-from ._core import BlockSolution, compile_count, identity_start, lower_solve_block, solve_block
+`MeshSolver` is the streaming object every mode runs through (`push` frames, `finish`, each
+frame comes out as an `Emitted`); `solve_meshes` is a loop over it. `StreamingSolver` and
+`full_segments` are thin wrappers over `MeshSolver`, kept for the previous API's callers.
+"""
+
+from ._cache import cache_dir, enable_compilation_cache
+from ._core import (
+    BlockSolution,
+    HeldAfter,
+    compile_count,
+    held_after,
+    held_after_residuals,
+    identity_start,
+    lower_solve_block,
+    solve_block,
+)
+from ._driver import BlockDriver, BlockResult, Held, SlotAssigner, time_bucket
+from ._fold import corner_jacobians, unfold
+from ._gaps import FaceRow, face_row, fill_frame
+from ._modes import (
+    FULL_MARGIN,
+    FULL_SEGMENT,
+    Segment,
+    SolveResult,
+    StreamingSolver,
+    collect,
+    full_segments,
+    solve_meshes,
+)
 from ._normal import (
     FaceGeometry,
     Preconditioner,
@@ -12,16 +41,5 @@ from ._normal import (
     stencil,
 )
 from ._pcg import NormalPCG, pcg
-from ._modes import (
-    FULL_MARGIN,
-    FULL_SEGMENT,
-    MODES,
-    Segment,
-    SlotAssigner,
-    SolveResult,
-    StreamingSolver,
-    check_stride,
-    full_segments,
-    solve_meshes,
-    time_bucket,
-)
+from ._schedule import FULL_BLOCK, FULL_CYCLES, FULL_OVERLAP, FULL_WINDOW, Emitted, paper_similarity
+from ._solver import MODES, MeshSolver, SolverStats, check_stride, check_window

@@ -2,37 +2,125 @@
 
 The energy is linear least squares, so Gauss-Newton reaches the optimum in its first step; the
 second step finds nothing left to do and terminates it. Every mode (full, window, sequential,
-per-frame) calls `solve_block`; they differ only in the block they build.
+per-frame) calls `solve_block` through one driver (`BlockDriver`); they differ only in the blocks
+they schedule.
+
+A block's frames can be tied to fixed frames on either side: the frame before through the
+`Block` itself (`prev_x`, `prev_theta`, `tlink[0]`, `coh[0]`), the frame after through a
+`HeldAfter`: the same temporal and coherence terms (Eq. temporal_term, Eq.
+coherence_embedding_term) on the link from the block's last frame to a mesh held fixed after it.
 """
 
 from __future__ import annotations
 
 import functools
+import math
+from typing import Any
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import lineax as lx
+import numpy as np
 import optimistix as optx
+from equinox.internal import ω
+from jaxtyping import Array, Bool, Float, Int, PyTree, Scalar
 
 from .._config import Config
 from ..energy import Block, residuals
-from ._normal import face_rel, face_window, make_preconditioner, normal_mv, stencil
-from ._pcg import NormalPCG
+from ._normal import FaceGeometry, Preconditioner, Stencil, face_rel, face_window
+from ._normal import make_preconditioner, normal_mv, stencil
+from ._pcg import NormalPCG, pcg
 
-__all__ = ["BlockSolution", "solve_block", "identity_start", "compile_count", "lower_solve_block"]
+__all__ = ["BlockSolution", "HeldAfter", "held_after", "solve_block", "identity_start",
+           "compile_count", "lower_solve_block", "held_after_residuals", "block_gradient",
+           "solve_linear"]
+
+Solution = tuple[Float[Array, "T R C 2"], Float[Array, "T F 4"]]
 
 
 class BlockSolution(eqx.Module):
-    """X (T, R, C, 2) displacements, theta (T, F, 4) similarities (about the face centres),
-    `error_px` the estimated largest vertex error, `ok` whether the solve met its tolerance."""
+    """The solve of one block.
 
-    X: jax.Array
-    theta: jax.Array
-    error_px: jax.Array
-    ok: jax.Array
+    Attributes:
+        X: (T, R, C, 2) vertex displacements from the grid.
+        theta: (T, F, 4) the slots' similarities (a, b, t_x, t_y) about the face centres.
+        error_px: the estimated largest vertex error left, px (the preconditioned gradient).
+        ok: whether the solve met its tolerance (and everything is finite).
+        iterations: the CG steps of all Gauss-Newton steps together.
+        steps: the Gauss-Newton steps.
+    """
+
+    X: Float[Array, "T R C 2"]
+    theta: Float[Array, "T F 4"]
+    error_px: Float[Array, ""]
+    ok: Bool[Array, ""]
+    iterations: Int[Array, ""]
+    steps: Int[Array, ""]
 
 
-def identity_start(block: Block):
+class HeldAfter(eqx.Module):
+    """The link of a block's frames to a frame held fixed after the block.
+
+    Attributes:
+        tlink: (T,) lambda_t on the link from frame t to the held mesh (nonzero at the block's
+            last real frame only; all zero: no frame held after).
+        x: (R, C, 2) the held frame's displacement.
+        coh: (T, F) lambda_c where slot k of frame t holds the held frame's track in that slot.
+        theta: (F, 4) the held frame's similarities, by slot.
+    """
+
+    tlink: Float[Array, " T"]
+    x: Float[Array, "R C 2"]
+    coh: Float[Array, "T F"]
+    theta: Float[Array, "F 4"]
+
+
+_COH_SCALE = np.array([math.sqrt(2.0), math.sqrt(2.0), 1.0, 1.0])  # ||S||_F^2 = 2(a^2 + b^2)
+
+
+def held_after(block: Block, cfg: Config, n: int | None = None, x=None, theta=None,
+               tracks: dict | None = None, slots: dict | None = None) -> HeldAfter:
+    """The `HeldAfter` of a block whose real frames are 0 .. n - 1 (n frames, the rest padding).
+
+    `x` (R, C, 2) and `theta` (F', 4) are the held frame's displacement and similarities by slot,
+    `tracks` its track -> slot map and `slots` the block's last frame's. None for `x`: no frame
+    is held after the block (all links zero).
+    """
+    T, F = block.fw.shape[:2]
+    R, C = block.grid.shape[:2]
+    dt = block.fw.dtype
+    tl = np.zeros(T)
+    coh = np.zeros((T, F))
+    hx = np.zeros((R, C, 2))
+    th = np.tile([1.0, 0.0, 0.0, 0.0], (F, 1))
+    if x is not None and n:
+        tl[n - 1] = cfg.temporal
+        hx = np.asarray(x, np.float64)
+        if theta is not None:
+            theta = np.asarray(theta, np.float64)
+            k = min(F, theta.shape[0])
+            th[:k] = theta[:k]
+        present = np.asarray(block.fempty)[n - 1] == 0
+        for tid, s in (slots or {}).items():
+            if s < F and present[s] and (tracks or {}).get(tid) == s:
+                coh[n - 1, s] = cfg.coherence
+    return HeldAfter(tlink=jnp.asarray(tl, dt), x=jnp.asarray(hx, dt), coh=jnp.asarray(coh, dt),
+                     theta=jnp.asarray(th, dt))
+
+
+def held_after_residuals(y: Solution, after: HeldAfter):
+    """Eq. temporal_term and Eq. coherence_embedding_term on the links to the frame held after
+    the block: sqrt(lambda_t) (v^(n+1) - v^(n)) and sqrt(lambda_c) (S, t)^(n+1) - (S, t)^(n),
+    ((T, R, C, 2), (T, F, 4)); zero where `after` has no link."""
+    X, theta = y
+    rx = jnp.sqrt(after.tlink)[:, None, None, None] * (after.x - X)
+    scale = jnp.asarray(_COH_SCALE, theta.dtype)
+    rth = jnp.sqrt(after.coh)[..., None] * (after.theta - theta) * scale
+    return rx, rth
+
+
+def identity_start(block: Block) -> Solution:
     """The identity mesh and identity similarities: the starting point of a cold solve."""
     T, F = block.fw.shape[:2]
     X = jnp.zeros_like(block.dstereo)
@@ -41,63 +129,136 @@ def identity_start(block: Block):
 
 
 class _Data(eqx.Module):
+    """What the operator, the preconditioner and the residuals of one solve read."""
+
     block: Block
-    rel: eqx.Module
-    sten: eqx.Module
-    precond: eqx.Module
+    after: HeldAfter
+    rel: FaceGeometry
+    sten: Stencil
+    precond: Preconditioner
 
 
-def _make_data(block: Block, cfg: Config, window=None) -> _Data:
+def _make_data(block: Block, cfg: Config, window=None, after: HeldAfter | None = None) -> _Data:
     rel = face_rel(block, window)
-    return _Data(block, rel, stencil(block, cfg, rel), make_preconditioner(block, cfg, rel))
+    if after is None:
+        after = held_after(block, cfg)
+    return _Data(block, after, rel, stencil(block, cfg, rel), make_preconditioner(block, cfg, rel))
 
 
-_WINDOWS: dict = {}  # the largest face window used per block shape and config: it only grows
+def _fn(y: Solution, args: tuple[Block, HeldAfter], cfg: Config):
+    """The residuals of Eq. total_cost_video over the block, with the links held after it."""
+    block, after = args
+    return (*residuals(y, block, cfg), *held_after_residuals(y, after))
 
 
-def _window(block: Block, cfg: Config) -> tuple[int, int]:
-    key = (cfg, block.fw.shape, block.line_rows.shape)
-    wr, wc = face_window(block)
-    old = _WINDOWS.get(key, (0, 0))
-    _WINDOWS[key] = win = (max(wr, old[0]), max(wc, old[1]))
-    return win
+def _mv(y: Solution, data: _Data, cfg: Config):
+    """J^T J y: the fused stencil (`normal_mv`) plus the diagonal of the held-after links."""
+    X, theta = y
+    out, out_th = normal_mv(y, data.block, cfg, data.rel, data.sten)
+    a = data.after
+    out = out + a.tlink[:, None, None, None] * X
+    out_th = out_th + a.coh[..., None] * jnp.asarray(_COH_SCALE**2, theta.dtype) * theta
+    return out, out_th
 
 
-def solve_block(block: Block, y0, cfg: Config) -> BlockSolution:
-    """Minimise Eq. total_cost_video over one block, starting from y0 = (X, theta).
-
-    Compiled once per block shape, config and face window (`face_window`: a few sizes, and per
-    block shape it only grows, so a face that comes closer costs a compile or two, not one per
-    size). The window is read from the block on the host: call it with concrete arrays, not
-    under jit.
-    """
-    return _solve(block, y0, cfg, _window(block, cfg))
+def _pc(y: Solution, data: _Data):
+    return data.precond(y)
 
 
-def lower_solve_block(block: Block, y0, cfg: Config):
-    """`jax.jit(...).lower` of the solve of this block: `.compile()` it to time the compile."""
-    return _solve.lower(block, y0, cfg=cfg, window=_window(block, cfg))
+class _NewtonState(eqx.Module):
+    newton: PyTree[Array]
+    result: optx.RESULTS
+    iterations: Int[Array, ""]
+
+
+class _CountingNewton(optx.AbstractDescent):
+    """`optx.NewtonDescent`'s step (a linear solve of J delta = r), keeping count of the linear
+    solver's steps over the whole solve, so that the result reports them."""
+
+    linear_solver: lx.AbstractLinearSolver
+
+    def init(self, y, f_info_struct) -> _NewtonState:
+        del f_info_struct
+        return _NewtonState(y, optx.RESULTS.successful, jnp.array(0))
+
+    def query(self, y, f_info, state: _NewtonState) -> _NewtonState:
+        del y
+        out = lx.linear_solve(f_info.jac, f_info.residual, self.linear_solver, throw=False)
+        return _NewtonState(out.value, optx.RESULTS.promote(out.result),
+                            state.iterations + out.stats["num_steps"])
+
+    def step(self, step_size: Scalar, state: _NewtonState):
+        return (-step_size * state.newton**ω).ω, state.result
+
+
+class _GaussNewton(optx.AbstractGaussNewton):
+    """`optx.GaussNewton` with the counting Newton descent."""
+
+    rtol: float
+    atol: float
+    norm: Any
+    descent: _CountingNewton
+    search: optx.LearningRate
+    verbose: Any
+
+    def __init__(self, rtol: float, atol: float, linear_solver: lx.AbstractLinearSolver):
+        self.rtol, self.atol, self.norm = rtol, atol, optx.max_norm
+        self.descent = _CountingNewton(linear_solver)
+        self.search = optx.LearningRate(1.0)
+        self.verbose = lambda **kw: None
+
+
+_TRACES = [0]  # traces of the solve in this process (each one an XLA compile or a cache load)
 
 
 def compile_count() -> int:
-    """How many variants of the solve have been compiled in this process (a recompile counter)."""
-    return _solve._cache_size()
+    """How many variants of the solve this process has traced and compiled (a recompile
+    counter: each is one XLA compile, or one load from the persistent compilation cache)."""
+    return _TRACES[0]
+
+
+def solve_block(block: Block, y0: Solution, cfg: Config, *, after: HeldAfter | None = None,
+                window: tuple[int, int] | None = None) -> BlockSolution:
+    """Minimise Eq. total_cost_video over one block, starting from y0 = (X, theta).
+
+    `after` holds a frame fixed after the block (`held_after`; None: none). Compiled once per
+    block shape, config and face window (`face_window`: a few sizes). `window` None takes the
+    block's own; a driver that solves many blocks passes the largest it has used, so that a face
+    coming closer costs a compile or two, not one per size. The window is read from the block on
+    the host: call it with concrete arrays, not under jit.
+    """
+    if window is None:
+        window = face_window(block)
+    if after is None:
+        after = held_after(block, cfg)
+    return _solve(block, y0, after, cfg=cfg, window=tuple(window))
+
+
+def lower_solve_block(block: Block, y0: Solution, cfg: Config, *,
+                      after: HeldAfter | None = None, window: tuple[int, int] | None = None):
+    """`jax.jit(...).lower` of the solve of this block: `.compile()` it to time the compile (or
+    to compile ahead of time); the compiled function takes (block, y0, after)."""
+    if window is None:
+        window = face_window(block)
+    if after is None:
+        after = held_after(block, cfg)
+    return _solve.lower(block, y0, after, cfg=cfg, window=tuple(window))
 
 
 @functools.partial(jax.jit, static_argnames=("cfg", "window"))
-def _solve(block: Block, y0, cfg: Config, window) -> BlockSolution:
-    data = _make_data(block, cfg, window)
-    lin = NormalPCG(
-        matvec=functools.partial(_mv, cfg=cfg), precond=_pc, data=data,
-        tol=cfg.tol_px, max_steps=cfg.max_iters,
-    )
-    solver = optx.GaussNewton(rtol=0.0, atol=cfg.tol_px, linear_solver=lin)
-    fn = lambda y, args: residuals(y, block, cfg)  # noqa: E731
-    sol = optx.least_squares(fn, solver, y0, max_steps=6, throw=False)
+def _solve(block: Block, y0: Solution, after: HeldAfter, cfg: Config, window) -> BlockSolution:
+    _TRACES[0] += 1  # runs once per trace, not per call
+    data = _make_data(block, cfg, window, after)
+    lin = NormalPCG(matvec=functools.partial(_mv, cfg=cfg), precond=_pc, data=data,
+                    tol=cfg.tol_px, max_steps=cfg.max_iters)
+    solver = _GaussNewton(rtol=0.0, atol=cfg.tol_px, linear_solver=lin)
+    fn = functools.partial(_fn, cfg=cfg)
+    args = (block, after)
+    sol = optx.least_squares(fn, solver, y0, args, max_steps=6, throw=False)
     X, theta = sol.value
     # An independent check of the answer: the preconditioned gradient estimates the error left.
-    _, vjp = jax.vjp(lambda y: residuals(y, block, cfg), sol.value)
-    grad = vjp(residuals(sol.value, block, cfg))[0]
+    _, vjp = jax.vjp(lambda y: fn(y, args), sol.value)
+    grad = vjp(fn(sol.value, args))[0]
     err = jnp.max(jnp.abs(data.precond(grad)[0]))
     finite = jnp.all(jnp.isfinite(X)) & jnp.all(jnp.isfinite(theta)) & jnp.isfinite(err)
     ok = finite & (err <= 2.0 * cfg.tol_px) & (sol.result == optx.RESULTS.successful)
@@ -105,12 +266,43 @@ def _solve(block: Block, y0, cfg: Config, window) -> BlockSolution:
     X = jnp.where(finite, X, X0)
     theta = jnp.where(finite, theta, th0)
     err = jnp.where(finite, err, jnp.inf)
-    return BlockSolution(X, theta, err, ok)
+    return BlockSolution(X, theta, err, ok, sol.state.descent_state.iterations,
+                         sol.stats["num_steps"])
 
 
-def _mv(y, data: _Data, cfg: Config):
-    return normal_mv(y, data.block, cfg, data.rel, data.sten)
+def block_gradient(block: Block, y: Solution, cfg: Config, *, after: HeldAfter | None = None
+                   ) -> Solution:
+    """The gradient J^T r of the block's energy (`_fn`: with the frames held before and after
+    it) at y. With both neighbours held it is the whole video's energy gradient with respect to
+    the block's unknowns (the energy only links neighbouring frames)."""
+    if after is None:
+        after = held_after(block, cfg)
+    return _gradient(block, y, after, cfg=cfg)
 
 
-def _pc(y, data: _Data):
-    return data.precond(y)
+@functools.partial(jax.jit, static_argnames=("cfg",))
+def _gradient(block: Block, y: Solution, after: HeldAfter, cfg: Config) -> Solution:
+    _TRACES[0] += 1
+    fn = functools.partial(_fn, cfg=cfg)
+    args = (block, after)
+    r, vjp = jax.vjp(lambda v: fn(v, args), y)
+    return vjp(r)[0]
+
+
+def solve_linear(block: Block, rhs: Solution, cfg: Config, *, window=None):
+    """x with J^T J x = rhs for the block's operator (its frames' links to held neighbours
+    included, their values not), by the same PCG: ((T, R, C, 2), (T, F, 4), CG steps)."""
+    if window is None:
+        window = face_window(block)
+    return _linear(block, rhs, held_after(block, cfg), cfg=cfg, window=tuple(window))
+
+
+@functools.partial(jax.jit, static_argnames=("cfg", "window"))
+def _linear(block: Block, rhs: Solution, after: HeldAfter, cfg: Config, window):
+    _TRACES[0] += 1
+    data = _make_data(block, cfg, window, after)
+    zero = jax.tree.map(jnp.zeros_like, rhs)
+    x, steps, _ = pcg(lambda y: _mv(y, data, cfg), lambda y: _pc(y, data), rhs, zero,
+                      tol=cfg.tol_px, max_steps=cfg.max_iters)
+    return x[0], x[1], steps
+

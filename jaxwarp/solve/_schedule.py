@@ -1,0 +1,272 @@
+"""The modes as schedules of blocks over one `BlockDriver`.
+
+- sequential K, stride S (Eq. temporal_term_seq plus K lookahead frames): once frame n + K has
+  arrived, frames n .. n + K are one block, frame n - 1 is held at the mesh already emitted for
+  it, and frames n .. n + S - 1 are emitted.
+- window P, K: the same block, with the P past frames n - P .. n - 1 held at their emitted
+  meshes. Under the paper's first-difference temporal and coherence terms only frame n - 1 of
+  them enters the energy, so the solve is sequential K's: a window never moves a frame it has
+  emitted, and P cannot add wobble. (A free past, as this mode solved before, re-solved frames
+  the viewer had already seen and wobbled every P + 1 frames.)
+- per_frame (Shih et al. 2019): each frame its own block, without the temporal and line terms.
+- full (Eq. total_cost_video over the whole clip): one block for a clip of up to `FULL_BLOCK`
+  frames. A longer clip is solved by block Gauss-Seidel: a first forward sweep in blocks of
+  `FULL_BLOCK` frames that emit their first half (the frame before held, the second half a free
+  lookahead), then `FULL_SWEEPS` sweeps in blocks of `FULL_BLOCK` frames with both neighbours
+  held at their latest meshes, the block boundaries moved by half a block from one sweep to the
+  next. Each block solve is exact for its neighbours, so the sweeps converge to the joint
+  solve. They run as a wavefront (a sweep's block runs as soon as the sweep before it is past
+  the block's far neighbour), so the last sweep emits block by block and only a few blocks'
+  meshes are held at a time.
+
+Every emitted mesh is checked for folds (`unfold`) and is the mesh held for the next block.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from typing import Iterator, NamedTuple
+
+import numpy as np
+
+from .._config import Config
+from ..energy import bucket
+from ._coarse import coarse_correction, coarse_step, nodes
+from ._driver import MIN_SLOTS, BlockDriver, BlockResult, Held, time_bucket
+from ._fold import unfold
+from ._frames import FrameStore
+
+__all__ = ["Emitted", "paper_similarity", "StreamSchedule", "FullSchedule", "FULL_BLOCK",
+           "FULL_CYCLES", "FULL_WINDOW", "FULL_OVERLAP"]
+
+FULL_BLOCK = 128  # full mode: frames per block of a long clip (fits 2 GB at 1080p)
+
+
+class Emitted(NamedTuple):
+    """One frame's solved mesh.
+
+    Attributes:
+        index: the frame's index in the stream (0, 1, ...).
+        mesh: (R, C, 2) float64 output positions of the grid's vertices.
+        similarity: track_id -> (a, b, t_x, t_y) in the paper's convention (Eq. face_affine),
+            for the faces in the frame (gap-filled ones included).
+        error_px: the estimated largest vertex error of the solve behind it, px (full mode's
+            Gauss-Seidel: with the last sweep's change added).
+        iterations: the CG steps of the solve behind it.
+        converged: whether that solve met its tolerance.
+        strength: 1, or the t < 1 the correction was scaled by so that no quad folds.
+        slots: track_id -> face slot, for the faces in `similarity`.
+    """
+
+    index: int
+    mesh: np.ndarray
+    similarity: dict
+    error_px: float
+    iterations: int
+    converged: bool
+    strength: float = 1.0
+    slots: dict = {}
+
+
+def paper_similarity(theta_row, centre) -> np.ndarray:
+    """(a, b, t) about the face centre -> (a, b, t_paper), t_paper = t + u_bar - S u_bar."""
+    a, b, tx, ty = theta_row
+    cx, cy = centre
+    return np.array([a, b, tx + cx - (a * cx + b * cy), ty + cy - (-b * cx + a * cy)])
+
+
+@dataclass
+class _Base:
+    cfg: Config
+    grid: np.ndarray
+    store: FrameStore
+    driver: BlockDriver
+    folds: list = field(default_factory=list)  # (index, strength) of the frames scaled down
+
+    def _emit(self, m: int, X, theta, fd, slots, res: BlockResult, error_px=None):
+        X, t = unfold(self.grid, X)
+        if t < 1.0:
+            self.folds.append((m, t))
+            warnings.warn(
+                f"jaxwarp: frame {m}'s correction would fold the mesh (is the focal length "
+                f"right? the field of view is very wide); it is scaled by {t:.3f} so that every "
+                f"quad keeps a positive area", RuntimeWarning, stacklevel=4)
+        given = set(self.store.ids[m])  # the input's faces (not the gap-filled ones)
+        sim = {tid: paper_similarity(theta[slots[tid]], fd.face_centre[k])
+               for k, tid in enumerate(fd.face_ids.tolist()) if tid in given}
+        err = res.error_px if error_px is None else error_px
+        e = Emitted(m, self.grid + X, sim, float(err), res.iterations, res.converged, float(t),
+                    {tid: slots[tid] for tid in sim})
+        return e, X
+
+
+class StreamSchedule(_Base):
+    """Sequential, window and per-frame modes: one block per emitted run of `stride` frames."""
+
+    def __init__(self, cfg, grid, store, driver, *, past: int, lookahead: int, stride: int):
+        super().__init__(cfg, grid, store, driver)
+        self.past, self.lookahead, self.stride = past, lookahead, stride
+        self.next = 0
+        self._held: Held | None = None  # frame next - 1 as emitted
+        self._warm: dict[int, tuple] = {}  # frame -> (X, theta) of the latest block holding it
+
+    def ready(self) -> list[Emitted]:
+        out = []
+        while self.next + self.lookahead < self.store.received:
+            out.extend(self._block())
+        return out
+
+    def rest(self) -> Iterator[Emitted]:
+        while self.next < self.store.received:
+            yield from self._block()
+
+    def _block(self) -> list[Emitted]:
+        n, received = self.next, self.store.received
+        count = min(self.stride, received - n)
+        hi = min(received - 1, n + self.lookahead)
+        idx = list(range(n, hi + 1))
+        got = [self.store.frame(i) for i in idx]
+        frames, slots = [g[0] for g in got], [g[1] for g in got]
+        # one padded length for the whole stream: K + 1, or the stream itself while shorter
+        T = min(self.lookahead + 1, time_bucket(received))
+        last = self._warm.get(max(self._warm)) if self._warm else None
+        warm = [self._warm.get(i, last) for i in idx]
+        res = self.driver.solve(frames, slots, T=T, before=self._held, warm=warm)
+        self._warm = {i: (res.X[j], res.theta[j]) for j, i in enumerate(idx)}
+        out = []
+        for m in range(n, n + count):
+            j = m - n
+            e, X = self._emit(m, res.X[j], res.theta[j], frames[j], slots[j], res)
+            self._held = Held(X, res.theta[j].copy(), dict(slots[j]))
+            self._warm[m] = (X, res.theta[j])
+            out.append(e)
+        self.next = n + count
+        for i in [i for i in self._warm if i < self.next]:
+            del self._warm[i]
+        self.store.drop(self.next)
+        return out
+
+
+FULL_WINDOW = 2048  # full mode: the frames of one Gauss-Seidel window of a long clip
+FULL_OVERLAP = 512  # full mode: a window's frames after those it emits (lookahead)
+FULL_CYCLES = 4  # full mode: the most coarse-correction + sweep cycles per window
+FULL_TOL = 0.02  # px: a window's cycles stop once a coarse step and a sweep change less
+
+
+class FullSchedule(_Base):
+    """Full mode: nothing is solved before `rest()`, which yields the frames block by block."""
+
+    def __init__(self, cfg, grid, store, driver, *, block: int = FULL_BLOCK,
+                 cycles: int = FULL_CYCLES, window: int = FULL_WINDOW,
+                 overlap: int = FULL_OVERLAP):
+        super().__init__(cfg, grid, store, driver)
+        self._held: Held | None = None  # the last frame emitted
+        self.block, self.cycles = int(block), int(cycles)
+        self.window, self.overlap = max(int(window), 2 * int(block)), int(overlap)
+        self.sweep_change: list[float] = []  # per sweep, the largest vertex change it made
+        self.coarse_change: list[float] = []  # per coarse step, its largest correction
+
+    def ready(self) -> list[Emitted]:
+        return []
+
+    def rest(self) -> Iterator[Emitted]:
+        n = self.store.received
+        if n == 0:
+            return
+        if n <= self.block:
+            got = [self.store.frame(i) for i in range(n)]
+            frames, slots = [g[0] for g in got], [g[1] for g in got]
+            res = self.driver.solve(frames, slots, T=time_bucket(n))
+            for m in range(n):
+                yield self._emit(m, res.X[m], res.theta[m], frames[m], slots[m], res)[0]
+            return
+        need = max(max(sl.values(), default=-1) + 1 for sl in self.store.slots.values())
+        self.driver.F = max(self.driver.F, bucket(need, MIN_SLOTS))
+        W, E = self.window, self.window - self.overlap
+        k = coarse_step(min(n, W))
+        a, warm = 0, None
+        while a < n:
+            b = n if n - a <= W else a + W
+            end = b if b == n else a + E
+            warm = yield from self._window(a, b, end, k, warm)
+            a = end
+
+    def _window(self, a: int, b: int, end: int, k: int, warm):
+        """Solve frames a .. b - 1 (frame a - 1 held as emitted, frame b free) and emit a ..
+        end - 1; returns the window's meshes from `end` on, the next window's warm start."""
+        B, F, cfg = self.block, self.driver.F, self.cfg
+        n = b - a
+        slots: list = [None] * n
+
+        def fetch(lo, hi):  # frames a + lo .. a + hi - 1, expanded only while their block runs
+            got = [self.store.frame(a + j) for j in range(lo, hi)]
+            for j, g in zip(range(lo, hi), got):
+                slots[j] = g[1]
+            return [g[0] for g in got], [g[1] for g in got]
+
+        X = np.zeros((n, cfg.rows, cfg.cols, 2), np.float32)
+        TH = np.tile(np.array([1.0, 0.0, 0.0, 0.0], np.float32), (n, F, 1))
+        known = 0  # frames a .. a + known - 1 start from the last window's meshes
+        if warm is not None:
+            wX, wT = warm
+            known = min(n, len(wX))
+            X[:known], TH[:known, :wT.shape[1]] = wX[:known], wT[:known, :F]
+        first = self._held
+
+        def held(j):  # frame a + j as held: the emitted frame before the window, or the state
+            if j < 0:
+                return first
+            return Held(X[j].astype(np.float64), TH[j].astype(np.float64), slots[j])
+
+        def solve(lo, hi, after: bool):
+            frames, sl = fetch(lo, hi)
+            res = self.driver.solve(frames, sl, T=B,
+                                    before=held(lo - 1) if (lo or first) else None,
+                                    after=held(hi) if after and hi < n else None,
+                                    warm=[(X[j], TH[j]) for j in range(lo, hi)])
+            change = float(np.abs(res.X - X[lo:hi]).max())
+            X[lo:hi], TH[lo:hi] = res.X, res.theta
+            return res, change, frames
+
+        # a forward sweep: the frame after a block free unless it has a mesh already
+        for lo in range(0, n, B):
+            solve(lo, min(n, lo + B), after=min(n, lo + B) < known)
+        for c in range(self.cycles):
+            gX = np.zeros(X.shape, np.float32)
+            gT = np.zeros(TH.shape, np.float32)
+            for lo in range(0, n, B):
+                hi = min(n, lo + B)
+                frames, sl = fetch(lo, hi)
+                gX[lo:hi], gT[lo:hi] = self.driver.gradient(
+                    frames, sl, [(X[j], TH[j]) for j in range(lo, hi)], T=B,
+                    before=held(lo - 1) if (lo or first) else None,
+                    after=held(hi) if hi < n else None)
+            nd = nodes(n, k)
+            dX, dT, _, _ = coarse_correction(cfg, [self.store.frame(a + j)[0] for j in nd],
+                                             slots, gX, gT, k, held_before=first is not None,
+                                             F=F)
+            X += dX
+            TH += dT
+            step = float(np.abs(dX).max())
+            self.coarse_change.append(step)
+            last = (c == self.cycles - 1 or (step < FULL_TOL and self.sweep_change
+                                            and self.sweep_change[-1] < FULL_TOL))
+            off = B // 2 if c % 2 == 0 else B
+            cuts = [0] + list(range(off, n, B)) + [n]
+            swept = 0.0
+            for lo, hi in zip(cuts[:-1], cuts[1:]):
+                res, change, frames = solve(lo, hi, after=True)
+                swept = max(swept, change)
+                if last:
+                    for j in range(lo, min(hi, end - a)):
+                        e, Xj = self._emit(a + j, X[j].astype(np.float64),
+                                           TH[j].astype(np.float64), frames[j - lo], slots[j],
+                                           res, error_px=res.error_px + change)
+                        X[j] = Xj
+                        self._held = Held(Xj, TH[j].astype(np.float64), dict(slots[j]))
+                        yield e
+            self.sweep_change.append(swept)
+            if last:
+                break
+        return X[end - a:].copy(), TH[end - a:].copy()
