@@ -85,7 +85,7 @@ def bench_size(width, height, n, repeats, log):
     from jaxwarp.energy import bucket as f_bucket
     from jaxwarp.perception import Perception
     from jaxwarp.render import render_frame
-    from jaxwarp.solve._core import _make_data, _solve, identity_start, lower_solve_block
+    from jaxwarp.solve._core import _make_data, held_after, identity_start, lower_solve_block
     from jaxwarp.solve._modes import SlotAssigner, time_bucket
     from jaxwarp.solve._normal import face_window, normal_mv
     from jaxwarp.synthetic import make_scene
@@ -159,30 +159,13 @@ def bench_size(width, height, n, repeats, log):
     sol = None
     for _ in range(repeats):
         t = time.perf_counter()
-        sol = jax.block_until_ready(compiled(block, y0))
+        sol = jax.block_until_ready(compiled(block, y0, held_after(block, cfg)))
         tsol.append((time.perf_counter() - t) * 1e3 / n)
     stages["solve"] = {"first_ms": compile_ms, **_stats(tsol)}
     meshes = np.asarray(sol.X, np.float64)[:n] + np.asarray(block.grid, np.float64)
 
-    # profile: PCG iterations (a re-traced copy whose pcg reports its steps) and one H x, M^-1 x
-    import jaxwarp.solve._pcg as P
-
-    steps = []
-    orig = P.pcg
-
-    def counting(*a, **k):
-        x, s, e = orig(*a, **k)
-        jax.debug.callback(lambda s: steps.append(int(s)), s)
-        return x, s, e
-
-    P.pcg = counting
-    try:
-        # a new function object: jax's trace cache would otherwise reuse the uncounted trace
-        win = face_window(block)
-        fresh = jax.jit(lambda b, y: _solve.__wrapped__(b, y, cfg, win))
-        jax.block_until_ready(fresh(block, y0))
-    finally:
-        P.pcg = orig
+    # profile: PCG iterations (reported by the solve itself) and one H x, M^-1 x
+    steps = [int(sol.iterations)]  # all Gauss-Newton steps' CG steps together
     d = _make_data(block, cfg, face_window(block))
     mv = jax.jit(lambda y, d: normal_mv(y, d.block, cfg, d.rel, d.sten))
     pc = jax.jit(lambda y, d: d.precond(y))
@@ -267,7 +250,7 @@ import json, os, resource, sys, time
 import jax, numpy as np
 from bench._problems import problem
 from jaxwarp.solve import StreamingSolver
-from jaxwarp.solve._core import identity_start, lower_solve_block, solve_block
+from jaxwarp.solve._core import held_after, identity_start, lower_solve_block, solve_block
 from jaxwarp.solve._modes import SlotAssigner, time_bucket
 from jaxwarp.energy import bucket, rows_bucket, stack_block
 mode, n = {mode!r}, {n}
@@ -288,7 +271,7 @@ if mode == "full":
     c = lower_solve_block(block, y0, cfg).compile()
     compile_s = time.perf_counter() - t
     t = time.perf_counter()
-    jax.block_until_ready(c(block, y0))
+    jax.block_until_ready(c(block, y0, held_after(block, cfg)))
     solve_s = time.perf_counter() - t
 else:
     st = StreamingSolver(cfg, mode="window", past=8, lookahead=8)

@@ -98,8 +98,8 @@ class Held:
     """A frame held fixed beside a block: its displacement (R, C, 2), its similarities by slot
     (F, 4) and its track -> slot map."""
 
-    x: np.ndarray
-    theta: np.ndarray
+    x: Float[np.ndarray, "R C 2"]
+    theta: Float[np.ndarray, "F 4"]
     slots: dict
 
 
@@ -117,8 +117,8 @@ class BlockResult:
         shape: (T, F, K) the padded frames, face slots and line rows per quad.
     """
 
-    X: np.ndarray
-    theta: np.ndarray
+    X: Float[np.ndarray, "n R C 2"]
+    theta: Float[np.ndarray, "n F 4"]
     error_px: float
     iterations: int
     converged: bool

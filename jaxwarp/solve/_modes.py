@@ -13,10 +13,11 @@ from dataclasses import dataclass, field
 from typing import Iterator, Sequence
 
 import numpy as np
+from jaxtyping import Float
 
 from .._config import Config
 from ._schedule import FULL_BLOCK, FULL_CYCLES, Emitted
-from ._solver import MODES, MeshSolver, check_stride
+from ._solver import MODES, MeshSolver
 
 __all__ = ["SolveResult", "StreamingSolver", "solve_meshes", "Segment", "full_segments",
            "FULL_SEGMENT", "FULL_MARGIN", "collect"]
@@ -31,10 +32,10 @@ class SolveResult:
     the paper's convention (a, b, t_x, t_y) of Eq. face_affine, NaN where the face is absent, the
     estimated vertex error in px per frame and whether every solve met its tolerance."""
 
-    meshes: np.ndarray
-    grid: np.ndarray
+    meshes: Float[np.ndarray, "N R C 2"]
+    grid: Float[np.ndarray, "R C 2"]
     similarity: dict
-    error_px: np.ndarray
+    error_px: Float[np.ndarray, " N"]
     converged: bool
     slots: list = field(default_factory=list)
     iterations: np.ndarray | None = None  # (N,) CG steps of the solve behind each frame

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from typing import Iterator, NamedTuple
 
 import numpy as np
+from jaxtyping import Float
 
 from .._config import Config
 from ..energy import bucket
@@ -57,16 +58,19 @@ class Emitted(NamedTuple):
         converged: whether that solve met its tolerance.
         strength: 1, or the t < 1 the correction was scaled by so that no quad folds.
         slots: track_id -> face slot, for the faces in `similarity`.
+        theta: (F, 4) the slots' similarities (a, b, t_x, t_y) about the face centres, as the
+            solver holds them (what a block after this frame is tied to).
     """
 
     index: int
-    mesh: np.ndarray
+    mesh: Float[np.ndarray, "R C 2"]
     similarity: dict
     error_px: float
     iterations: int
     converged: bool
     strength: float = 1.0
     slots: dict = {}
+    theta: np.ndarray | None = None
 
 
 def paper_similarity(theta_row, centre) -> np.ndarray:
@@ -97,7 +101,7 @@ class _Base:
                for k, tid in enumerate(fd.face_ids.tolist()) if tid in given}
         err = res.error_px if error_px is None else error_px
         e = Emitted(m, self.grid + X, sim, float(err), res.iterations, res.converged, float(t),
-                    {tid: slots[tid] for tid in sim})
+                    {tid: slots[tid] for tid in sim}, np.array(theta, np.float64))
         return e, X
 
 
