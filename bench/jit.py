@@ -86,7 +86,7 @@ def bench_size(width, height, n, repeats, log):
     from jaxwarp.perception import Perception
     from jaxwarp.render import render_frame
     from jaxwarp.solve._core import _make_data, held_after, identity_start, lower_solve_block
-    from jaxwarp.solve._modes import SlotAssigner, time_bucket
+    from jaxwarp.solve import SlotAssigner, time_bucket
     from jaxwarp.solve._normal import face_window, normal_mv
     from jaxwarp.synthetic import make_scene
 
@@ -251,7 +251,7 @@ import jax, numpy as np
 from bench._problems import problem
 from jaxwarp.solve import StreamingSolver
 from jaxwarp.solve._core import held_after, identity_start, lower_solve_block, solve_block
-from jaxwarp.solve._modes import SlotAssigner, time_bucket
+from jaxwarp.solve import SlotAssigner, time_bucket
 from jaxwarp.energy import bucket, rows_bucket, stack_block
 mode, n = {mode!r}, {n}
 cfg, data = problem(n)

@@ -1,6 +1,6 @@
 """How much quality does a short lookahead cost? Every mode against ground truth, at 640x480.
 
-    python -m bench.latency            # the full comparison, N = 40 (24 min on 2 cores at load 5)
+    python -m bench.latency            # the full comparison, N = 40 (about 1 h on 2 cores at load 10)
     python -m bench.latency --quick    # small N, a few configurations (< 3 min)
 
 Scenes (`jaxwarp.synthetic.make_scene`, exact ground truth, the default preset's 65 x 49 mesh):
@@ -14,14 +14,17 @@ Scenes (`jaxwarp.synthetic.make_scene`, exact ground truth, the default preset's
 Methods: per_frame (Shih et al. 2019, no temporal terms), shih-fir (per_frame meshes through the
 7-tap binomial FIR of `jaxwarp.baselines`, 3 frames of delay), sequential with K lookahead frames
 (Eq. temporal_term_seq plus K frames), the same with a stride S (one solve emits S frames, so
-frame n + j of a run sees K - j frames ahead; the latency stays K), window with P past and K
-lookahead frames, and full.
+frame n + j of a run sees K - j frames ahead; the latency stays K), window with P past frames
+held at their emitted meshes and K lookahead frames, full, and full and sequential K = 8 without
+the gap filling of face tracks (`fill_gaps=False`). Every method runs through
+`jaxwarp.solve.MeshSolver`.
 
-Per method: face error (the ratio of `jaxwarp.metrics.face_error`; overall, and over the head-frames
-whose box was dropped), line bend p95 (px), wobble p99 (px), the lookahead latency in frames and in
-ms at 30 fps (the compute time comes on top), the compute ms per frame (the median over the frames
-of a streaming run, compiles excluded; for full the whole solve / N, second run), and the largest
-and the median vertex distance from the full solution (px).
+Per method: face error (the ratio of `jaxwarp.metrics.face_error`; overall, over the head-frames
+whose box was dropped and over the rest), line bend p95 (px), wobble p99 (px), the lookahead
+latency in frames and in ms at 30 fps (the compute time comes on top), the compute ms per frame
+(the median over the frames of a streaming run, compiles excluded; for full the whole solve / N,
+second run), the CG iterations per solve (mean; a streaming solve is warm-started from the last
+one), and the largest and the median vertex distance from the full solution (px).
 
 Writes bench/results/latency.md, latency.png and latency.json (`--quick`: latency_quick.*).
 """
@@ -46,8 +49,7 @@ import jax  # noqa: E402
 import jaxwarp  # noqa: E402
 from jaxwarp import metrics  # noqa: E402
 from jaxwarp.baselines import fir_filter_meshes, fir_taps  # noqa: E402
-from jaxwarp.solve import StreamingSolver  # noqa: E402
-from jaxwarp.solve._core import compile_count, solve_block  # noqa: E402
+from jaxwarp.solve import MeshSolver, compile_count, solve_block  # noqa: E402
 from jaxwarp.synthetic import make_scene  # noqa: E402
 
 RESULTS = os.path.join(ROOT, "bench", "results")
@@ -56,12 +58,13 @@ RESULTS = os.path.join(ROOT, "bench", "results")
 FPS = 30.0
 FULL_GRID = dict(
     sequential=(0, 2, 4, 8, 16),
-    window_p=(4, 8, 16),
-    window_k=(2, 4, 8, 16),
+    windows=((2, 4), (4, 4), (8, 8), (16, 8)),  # (P, K)
     # (stride S, lookaheads K): sequential emitting S frames per solve
     strides=((2, (8,)), (4, (4, 8, 16)), (8, (8,))),
+    unfilled=(("full", 0), ("sequential", 8)),  # (mode, K) without gap filling
 )
-QUICK_GRID = dict(sequential=(0, 4), window_p=(4,), window_k=(2, 8), strides=((4, (4,)),))
+QUICK_GRID = dict(sequential=(0, 4), windows=((2, 4),), strides=((4, (4,)),),
+                  unfilled=(("full", 0),))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -112,49 +115,55 @@ def no_lines(fd):
 # ------------------------------------------------------------------------------------------------
 
 
-def run_stream(cfg, data, mode, past, lookahead, stride=1):
-    """Stream the frames through a StreamingSolver; (meshes, per-emitted-frame seconds, compiles).
-
-    A push that emits S frames counts its time as S frames of dt / S each."""
-    c0 = compile_count()
-    st = StreamingSolver(cfg, mode=mode, past=past, lookahead=lookahead, keep_meshes=True,
-                         stride=stride)
-    per_frame = []
+def run_stream(cfg, data, mode, past, lookahead, stride=1, fill=None):
+    """Stream the frames through a MeshSolver: (meshes, per-emitted-frame seconds, compiles,
+    converged, CG iterations per solve). A push that emits S frames counts its time as S frames
+    of dt / S each."""
+    s = MeshSolver(cfg, mode=mode, past=past, lookahead=lookahead, stride=stride,
+                   n_frames=len(data), fill_gaps=fill)
+    per_frame, out = [], []
     for fd in data:
         t = time.perf_counter()
-        out = st.push(fd)
+        got = s.push(fd)
         dt = time.perf_counter() - t
-        per_frame.extend([dt / max(len(out), 1)] * len(out))
-    t = time.perf_counter()
-    out = st.finish()
-    dt = time.perf_counter() - t
-    per_frame.extend([dt / max(len(out), 1)] * len(out))
-    meshes = np.stack([st._meshes[i] for i in range(len(data))])
-    return meshes, per_frame, compile_count() - c0, st.converged
+        per_frame.extend([dt / max(len(got), 1)] * len(got))
+        out += got
+    it = s.finish()
+    while True:  # the rest one at a time: a full-mode block's time goes to its frames
+        t = time.perf_counter()
+        e = next(it, None)
+        if e is None:
+            break
+        per_frame.append(time.perf_counter() - t)
+        out.append(e)
+    st = s.stats
+    return (np.stack([e.mesh for e in out]), per_frame, st.compiles, st.converged,
+            st.iterations_per_solve)
 
 
-def run_full(cfg, data):
-    c0 = compile_count()
-    sol = jaxwarp.solve_meshes(cfg, data, mode="full")  # compiles (first time at this size)
+def run_full(cfg, data, fill=None):
+    run_stream(cfg, data, "full", 0, 0, fill=fill)  # compiles (first time at this size)
     t = time.perf_counter()
-    sol = jaxwarp.solve_meshes(cfg, data, mode="full")
+    meshes, _, comp, ok, its = run_stream(cfg, data, "full", 0, 0, fill=fill)
     dt = time.perf_counter() - t
-    return sol.meshes, [dt / len(data)] * len(data), compile_count() - c0, sol.converged
+    return meshes, [dt / len(data)] * len(data), comp, ok, its
 
 
 def methods(grid):
-    """(label, mode, P, K, stride S) of every configuration."""
-    yield "per_frame", "per_frame", 0, 0, 1
-    yield "shih-fir", "shih-fir", 0, 0, 1
+    """(label, mode, P, K, stride S, fill gaps) of every configuration."""
+    yield "per_frame", "per_frame", 0, 0, 1, None
+    yield "shih-fir", "shih-fir", 0, 0, 1, None
     for k in grid["sequential"]:
-        yield f"sequential K={k}", "sequential", 0, k, 1
+        yield f"sequential K={k}", "sequential", 0, k, 1, None
     for stride, ks in grid.get("strides", ()):
         for k in ks:
-            yield f"sequential K={k} S={stride}", "sequential", 0, k, stride
-    for p in grid["window_p"]:
-        for k in grid["window_k"]:
-            yield f"window P={p} K={k}", "window", p, k, 1
-    yield "full", "full", 0, 0, 1
+            yield f"sequential K={k} S={stride}", "sequential", 0, k, stride, None
+    for p, k in grid["windows"]:
+        yield f"window P={p} K={k}", "window", p, k, 1, None
+    for mode, k in grid.get("unfilled", ()):
+        label = "full" if mode == "full" else f"{mode} K={k}"
+        yield f"{label}, no gap filling", mode, 0, k, 1, False
+    yield "full", "full", 0, 0, 1, None
 
 
 def latency_frames(mode, k, n):
@@ -170,8 +179,10 @@ def scores(meshes, sc, dropped, full_meshes):
     fe = ev["details"]["face_error"]
     w, p = fe["warped"], fe["perspective"]
     fe_drop = float(np.nansum(w[dropped]) / np.nansum(p[dropped])) if dropped.any() else np.nan
-    out = dict(face_error=ev["face_error"], face_error_dropped=fe_drop, line_bend_p95=ev["line_bend"],
-               wobble_p99=ev["wobble"])
+    rest = ~dropped & np.isfinite(w) & np.isfinite(p)
+    fe_rest = float(np.nansum(w[rest]) / np.nansum(p[rest]))
+    out = dict(face_error=ev["face_error"], face_error_dropped=fe_drop, face_error_rest=fe_rest,
+               line_bend_p95=ev["line_bend"], wobble_p99=ev["wobble"])
     if full_meshes is not None:
         d = np.linalg.norm(meshes - full_meshes, axis=-1)
         out.update(vs_full_max=float(d.max()), vs_full_median=float(np.median(d)))
@@ -186,17 +197,19 @@ def run_scene(name, sc, grid, log):
     n = sc.n_frames
     log(f"scene {name}: {n} frames {sc.width}x{sc.height}, mesh {cfg.cols}x{cfg.rows}, "
         f"{int(sc.visible.sum())} visible head-frames, {int(dropped.sum())} with the box dropped")
-    full_meshes, t_full, comp, ok = run_full(cfg, data)
+    full_meshes, t_full, comp, ok, its_full = run_full(cfg, data)
     rows = []
     per_frame_cache = None
-    for label, mode, p, k, stride in methods(grid):
+    for label, mode, p, k, stride, fill in methods(grid):
         t0 = time.perf_counter()
-        if mode == "full":
-            meshes, times, compiles, conv = full_meshes, t_full, comp, ok
+        if mode == "full" and fill is None:
+            meshes, times, compiles, conv, its = full_meshes, t_full, comp, ok, its_full
+        elif mode == "full":
+            meshes, times, compiles, conv, its = run_full(cfg, data, fill=fill)
         elif mode in ("per_frame", "shih-fir"):
             if per_frame_cache is None:
                 per_frame_cache = run_stream(cfg, [no_lines(fd) for fd in data], "per_frame", 0, 0)
-            meshes, times, compiles, conv = per_frame_cache
+            meshes, times, compiles, conv, its = per_frame_cache
             if mode == "shih-fir":
                 t = time.perf_counter()
                 meshes = fir_filter_meshes(meshes)
@@ -204,19 +217,20 @@ def run_scene(name, sc, grid, log):
                 times = [x + fir_ms for x in times]
                 compiles = 0
         else:
-            meshes, times, compiles, conv = run_stream(cfg, data, mode, p, k, stride)
+            meshes, times, compiles, conv, its = run_stream(cfg, data, mode, p, k, stride, fill)
         lat = latency_frames(mode, k, n)
         ms = 1e3 * statistics.median(times)
         row = dict(scene=name, method=label, mode=mode, P=p, K=k, S=stride, latency_frames=lat,
-                   latency_ms=1e3 * lat / FPS, compute_ms=ms, compute_ms_mean=1e3 * float(np.mean(times)),
-                   compiles=compiles, converged=bool(conv),
+                   fill=fill is None, latency_ms=1e3 * lat / FPS, compute_ms=ms,
+                   compute_ms_mean=1e3 * float(np.mean(times)), compiles=compiles,
+                   converged=bool(conv), iterations=its,
                    **scores(meshes, sc, dropped, full_meshes))
         rows.append(row)
-        log(f"  {label:22s} face {row['face_error']:.3f} (dropped {row['face_error_dropped']:.3f}) "
-            f"bend {row['line_bend_p95']:.3f} wobble {row['wobble_p99']:.4f} "
-            f"|d full| max {row['vs_full_max']:.2f} med {row['vs_full_median']:.2f} px  "
-            f"{ms:.0f} ms/frame  compiles {compiles}  [{time.perf_counter() - t0:.0f} s, "
-            f"load {os.getloadavg()[0]:.1f}]")
+        log(f"  {label:28s} face {row['face_error']:.3f} (dropped {row['face_error_dropped']:.3f}, "
+            f"rest {row['face_error_rest']:.3f}) bend {row['line_bend_p95']:.3f} wobble "
+            f"{row['wobble_p99']:.4f} |d full| max {row['vs_full_max']:.2f} med "
+            f"{row['vs_full_median']:.2f} px  {ms:.0f} ms/frame  {its:.1f} it/solve  compiles "
+            f"{compiles}  [{time.perf_counter() - t0:.0f} s, load {os.getloadavg()[0]:.1f}]")
     return rows
 
 
@@ -249,7 +263,7 @@ def run_forecast(cfg, sc, data, K, H):
 
     from jaxwarp.energy import bucket, rows_bucket, stack_block
     from jaxwarp.solve._core import identity_start
-    from jaxwarp.solve._modes import SlotAssigner
+    from jaxwarp.solve import SlotAssigner
 
     n_frames = len(data)
     assigner = SlotAssigner()
@@ -336,53 +350,67 @@ def fmt(v, spec):
     return "–" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
 
 
+def _full(rs):
+    return next(r for r in rs if r["mode"] == "full" and r.get("fill", True))
+
+
 def table(rows) -> str:
-    head = ("| scene | method | latency (frames) | latency @30 fps (ms) | face error | face error, dropped "
-            "boxes | line bend p95 (px) | wobble p99 (px) | compute (ms/frame) | max / median "
-            "vertex diff from full (px) |")
+    head = ("| scene | method | latency (frames) | latency @30 fps (ms) | face error | face error, "
+            "dropped boxes / rest | line bend p95 (px) | wobble p99 (px) | compute (ms/frame) | "
+            "CG it / solve | max / median vertex diff from full (px) |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
         lat = f"{r['latency_frames']} (clip)" if r["mode"] == "full" else str(r["latency_frames"])
         latms = "whole clip" if r["mode"] == "full" else fmt(r["latency_ms"], ".0f")
+        ratio = (r["face_error_dropped"] / r["face_error_rest"]
+                 if r.get("face_error_rest") else float("nan"))
         lines.append(
             f"| {r['scene']} | {r['method']} | {lat} | {latms} | {fmt(r['face_error'], '.3f')} | "
-            f"{fmt(r['face_error_dropped'], '.3f')} | {fmt(r['line_bend_p95'], '.3f')} | "
+            f"{fmt(r['face_error_dropped'], '.3f')} / {fmt(r.get('face_error_rest'), '.3f')} "
+            f"({fmt(ratio, '.2f')}x) | {fmt(r['line_bend_p95'], '.3f')} | "
             f"{fmt(r['wobble_p99'], '.4f')} | {fmt(r['compute_ms'], '.0f')} | "
+            f"{fmt(r.get('iterations'), '.1f')} | "
             f"{fmt(r['vs_full_max'], '.2f')} / {fmt(r['vs_full_median'], '.2f')} |")
     return "\n".join(lines)
 
 
+TARGET_WINDOWS = ((2, 4), (4, 4), (8, 8))
+
+
 def verdict(rows) -> list[str]:
-    """The target: some window with K <= 8 (sequential is the window with P = 0) within 10 % of full
-    on face error and wobble, at >= 30 fps of compute."""
+    """The targets: window (P, K) in TARGET_WINDOWS within 10 % of full on face error and wobble
+    in every scene; face error in the dropped-box frames <= 1.2x the rest (full and sequential
+    K = 8), and no wobble rise from the gaps (against the same mode without gap filling)."""
     out = []
     for scene in dict.fromkeys(r["scene"] for r in rows):
         rs = [r for r in rows if r["scene"] == scene]
-        full = next(r for r in rs if r["mode"] == "full")
-        cand = [r for r in rs if r["mode"] in ("window", "sequential") and r["K"] <= 8]
-        rel = lambda r: (r["face_error"] / full["face_error"] - 1, r["wobble_p99"] / full["wobble_p99"] - 1)  # noqa: E731
+        full = _full(rs)
+        rel = lambda r: (r["face_error"] / full["face_error"] - 1,  # noqa: E731
+                         r["wobble_p99"] / full["wobble_p99"] - 1)
         desc = lambda r: (f"{r['method']} ({rel(r)[0]:+.1%} face, {rel(r)[1]:+.1%} wobble, "  # noqa: E731
                           f"{r['compute_ms']:.0f} ms/frame)")
-        good = [r for r in cand if max(rel(r)) <= 0.10]
-        fast = [r for r in good if r["compute_ms"] <= 1e3 / 30]
         line = (f"- **{scene}**: full has face error {full['face_error']:.3f} and wobble p99 "
                 f"{full['wobble_p99']:.4f} px. ")
-        if good:
-            line += "Within 10 % of full on both: " + ", ".join(desc(r) for r in good) + ". "
-        else:
-            best = min(cand, key=lambda r: max(rel(r)))
-            line += f"None with K <= 8 is within 10 % of full on both; the closest is {desc(best)}. "
-        free = [r for r in cand if r["mode"] == "window"]
-        if free:
-            best = min(free, key=lambda r: max(rel(r)))
-            line += (f"With free past frames (P >= 4) the best is {desc(best)}: the wobble is what "
-                     f"misses. ")
-        fc = [r for r in rs if r["mode"] == "forecast" and r.get("H")]
-        if fc:
-            line += "Forecast (bench-side): " + ", ".join(desc(r) for r in fc) + ". "
-        line += ("**Target met** (also >= 30 fps of compute)." if fast else
-                 "**Target missed on speed**: none of them runs at >= 30 fps of compute "
-                 "(33 ms/frame)." if good else "**Target missed.**")
+        wins = [r for r in rs if r["mode"] == "window" and (r["P"], r["K"]) in TARGET_WINDOWS]
+        good = [r for r in wins if max(rel(r)) <= 0.10]
+        line += "Windows: " + ", ".join(desc(r) for r in wins) + ". "
+        line += (f"**Window target met** for {', '.join(r['method'] for r in good)}"
+                 + (f", missed for {', '.join(r['method'] for r in wins if r not in good)}. "
+                    if len(good) < len(wins) else ". ")) if good else "**Window target missed.** "
+        for mode, label in (("full", "full"), ("sequential", "sequential K=8")):
+            on = next((r for r in rs if r["method"] == label), None)
+            off = next((r for r in rs if r["method"] == f"{label}, no gap filling"), None)
+            if on is None or not on.get("face_error_rest") or not np.isfinite(
+                    on["face_error_dropped"]):
+                continue
+            ratio = on["face_error_dropped"] / on["face_error_rest"]
+            line += (f"{label}: dropped-box frames at {ratio:.2f}x the rest "
+                     f"({'met' if ratio <= 1.2 else 'missed'}, target <= 1.2x)")
+            if off is not None:
+                r_off = off["face_error_dropped"] / off["face_error_rest"]
+                line += (f", {r_off:.2f}x without gap filling; wobble {on['wobble_p99']:.4f} px "
+                         f"against {off['wobble_p99']:.4f} without")
+            line += ". "
         out.append(line)
     return out
 
@@ -400,28 +428,37 @@ def plot(rows, path):
                              squeeze=False)
     for si, scene in enumerate(scenes):
         rs = [r for r in rows if r["scene"] == scene]
-        full = next(r for r in rs if r["mode"] == "full")
+        full = _full(rs)
         fams = {}
         for r in rs:
+            if not r.get("fill", True):
+                continue
             if r["mode"] == "sequential" and r.get("S", 1) > 1:
                 fams.setdefault(f"sequential, stride S={r['S']}", []).append(r)
             elif r["mode"] == "sequential":
                 fams.setdefault("sequential (P=0)", []).append(r)
             elif r["mode"] == "window":
-                fams.setdefault(f"window P={r['P']}", []).append(r)
+                fams.setdefault("window (P, K)", []).append(r)
         for ki, (key, label) in enumerate(keys):
             ax = axes[si, ki]
             for fam, fr in fams.items():
                 fr = sorted(fr, key=lambda r: r["latency_ms"])
-                ax.plot([r["latency_ms"] for r in fr], [r[key] for r in fr], "o-", label=fam)
+                ls = "o-" if fam != "window (P, K)" else "D"
+                ax.plot([r["latency_ms"] for r in fr], [r[key] for r in fr], ls, label=fam)
+                if fam == "window (P, K)":
+                    for r in fr:
+                        ax.annotate(f"P={r['P']}", (r["latency_ms"], r[key]), fontsize=6)
             for r, m in ((next(r for r in rs if r["mode"] == "per_frame"), "s"),
                          (next(r for r in rs if r["mode"] == "shih-fir"), "^")):
                 ax.plot([r["latency_ms"]], [r[key]], m, color="k", mfc="none", label=r["method"])
-            fc = [r for r in rs if r["mode"] == "forecast" and r.get("H")]
-            for j, r in enumerate(fc):
-                ax.plot([r["latency_ms"]], [r[key]], "x", ms=8, mew=2, color=f"C{4 + j}",
-                        label=r["method"])
+            for r in rs:
+                if not r.get("fill", True) and r["mode"] != "full":
+                    ax.plot([r["latency_ms"]], [r[key]], "x", ms=8, mew=2, color="C6",
+                            label=r["method"])
             ax.axhline(full[key], color="r", ls="--", label="full (whole clip)")
+            nofill = next((r for r in rs if r["mode"] == "full" and not r.get("fill", True)), None)
+            if nofill is not None:
+                ax.axhline(nofill[key], color="r", ls=":", label="full, no gap filling")
             if key != "line_bend_p95":
                 ax.axhspan(full[key], 1.1 * full[key], color="r", alpha=0.08, label="full + 10 %")
             ax.set_xlabel("lookahead latency (ms at 30 fps)")
@@ -430,7 +467,7 @@ def plot(rows, path):
             if key != "line_bend_p95":
                 ax.set_yscale("log")
             ax.grid(alpha=0.3)
-        axes[si, 0].legend(fontsize=7)
+        axes[si, 0].legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -444,10 +481,14 @@ def write_outputs(rows, meta, out, stem):
           f"{meta['load0']:.1f} at start and {meta['load1']:.1f} at the end, {meta['seconds'] / 60:.0f} "
           f"min (a load above the core count inflates the compute times).", "",
           "Latency is the lookahead only (K frames at 30 fps; shih-fir: the FIR's 3-frame delay); the "
-          "compute time per frame comes on top. Face error: 1 = the uncorrected input, 0 = the "
-          "stereographic ground truth; 'dropped boxes' is the same ratio over the head-frames whose "
-          "box was dropped. Sequential is the window with P = 0 (frame n - 1 held at its emitted "
-          "mesh); a window with P >= 1 re-solves its P past frames freely and holds n - P - 1.", "",
+          "compute time per frame comes on top (measured under the load above: compare the quality "
+          "columns, which do not depend on the load). Face error: 1 = the uncorrected input, 0 = the "
+          "stereographic ground truth; 'dropped boxes / rest' is the same ratio over the head-frames "
+          "whose box was dropped and over the others. A window holds its P past frames at their "
+          "emitted meshes; under the paper's first-difference temporal and coherence terms only "
+          "frame n - 1 of them enters the energy, so window P, K solves what sequential K solves. "
+          "CG it / solve: the mean CG iterations of a block solve (streaming: warm-started from "
+          "the previous solve, shifted).", "",
           table(rows), "", "## Target", "", *verdict(rows), "",
           f"![quality against latency]({stem}.png)", ""]
     with open(os.path.join(out, stem + ".md"), "w") as fh:
@@ -462,8 +503,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=RESULTS)
     ap.add_argument("--extra", action="store_true",
                     help="(re)run only the forecast experiment (bench-side sequential with "
-                         "constant-velocity face forecasts; part of the full run) into the "
-                         "existing .json, then rewrite")
+                         "constant-velocity face forecasts; an earlier round's experiment, not "
+                         "in the default run) into the existing .json, then rewrite")
     ap.add_argument("--replot", action="store_true",
                     help="only rewrite the .md and .png from the existing .json")
     args = ap.parse_args(argv)
@@ -502,8 +543,6 @@ def main(argv=None) -> int:
     rows = []
     for name, sc in scenes.items():
         rows.extend(run_scene(name, sc, grid, log))
-    if not args.quick:
-        rows += run_extra(rows, n, tuple(scenes), log)
     load1 = os.getloadavg()
     log(f"done in {time.time() - t0:.0f} s; load average {load1[0]:.2f} / {load1[1]:.2f} / "
         f"{load1[2]:.2f} at the end")
