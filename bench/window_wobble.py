@@ -3,14 +3,14 @@
     python -m bench.window_wobble                      # scene enter, N = 40, window P = K = 8
     python -m bench.window_wobble --past 4 --lookahead 4 --scene drops
 
-Window mode (`StreamingSolver(mode="window")`) re-solves its P past frames and holds only the
-frame before them, n - P - 1, at the mesh already shown. So frame n's mesh is a function of frame
-n - P - 1's emitted mesh and the window's data: the output is P + 1 interleaved chains, and
-whatever separates them comes back every P + 1 frames. This script prints, per interior frame t,
-the largest |m[t+1] - 2 m[t] + m[t-1]| over the mesh (`jaxwarp.metrics.wobble`'s per_frame), for
-full, sequential K and window P K on one of `bench/latency.py`'s scenes, and the window's
-autocorrelation of that series at lag P + 1 (mean taken out, over lag 0): near 1 when the spikes
-come back every P + 1 frames.
+Window mode used to re-solve its P past frames and hold only the frame before them, n - P - 1, at
+the mesh already shown: the output was P + 1 interleaved chains, and whatever separated them came
+back every P + 1 frames (spikes of 3.3-5.2 px at P = K = 8 on `enter`; autocorrelation 0.60 at lag
+P + 1). Now it holds its past at the emitted meshes (`jaxwarp.solve.MeshSolver`). This script
+prints, per interior frame t, the largest |m[t+1] - 2 m[t] + m[t-1]| over the mesh
+(`jaxwarp.metrics.wobble`'s per_frame), for full, sequential K and window P K on one of
+`bench/latency.py`'s scenes, and the window's autocorrelation of that series at lag P + 1 (mean
+taken out, over lag 0): near 1 if spikes came back every P + 1 frames.
 """
 
 from __future__ import annotations
@@ -27,15 +27,13 @@ import jaxwarp  # noqa: E402
 from bench import latency as L  # noqa: E402
 from bench._common import git_commit  # noqa: E402
 from jaxwarp import metrics  # noqa: E402
-from jaxwarp.solve import StreamingSolver  # noqa: E402
+from jaxwarp.solve import MeshSolver  # noqa: E402
 
 
 def stream(cfg, data, mode, past, lookahead) -> np.ndarray:
-    st = StreamingSolver(cfg, mode=mode, past=past, lookahead=lookahead, keep_meshes=True)
-    for fd in data:
-        st.push(fd)
-    st.finish()
-    return st.result(data).meshes
+    s = MeshSolver(cfg, mode=mode, past=past, lookahead=lookahead, n_frames=len(data))
+    out = [e for fd in data for e in s.push(fd)] + list(s.finish())
+    return np.stack([e.mesh for e in out])
 
 
 def autocorrelation(series: np.ndarray, lag: int) -> float:
