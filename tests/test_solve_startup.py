@@ -34,8 +34,6 @@ def test_the_environment_moves_it(monkeypatch, tmp_path):
 
 @pytest.mark.parametrize("background", [False, True])
 def test_precompile_is_what_the_first_solve_uses(background):
-    frames = [frame_data(CFG, FOCAL, [(0, 12.0 + 3 * t, 14.0, 42.0 + 3 * t, 50.0)])
-              for t in range(4)]
     # a configuration of its own, so that nothing compiled before in this process counts
     cfg = CFG.replace(tol_px=CFG.tol_px * (1.5 if background else 1.25))
     frames = [frame_data(cfg, FOCAL, [(0, 12.0 + 3 * t, 14.0, 42.0 + 3 * t, 50.0)])

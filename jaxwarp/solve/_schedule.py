@@ -10,14 +10,17 @@
   the viewer had already seen and wobbled every P + 1 frames.)
 - per_frame (Shih et al. 2019): each frame its own block, without the temporal and line terms.
 - full (Eq. total_cost_video over the whole clip): one block for a clip of up to `FULL_BLOCK`
-  frames. A longer clip is solved by block Gauss-Seidel: a first forward sweep in blocks of
-  `FULL_BLOCK` frames that emit their first half (the frame before held, the second half a free
-  lookahead), then `FULL_SWEEPS` sweeps in blocks of `FULL_BLOCK` frames with both neighbours
-  held at their latest meshes, the block boundaries moved by half a block from one sweep to the
-  next. Each block solve is exact for its neighbours, so the sweeps converge to the joint
-  solve. They run as a wavefront (a sweep's block runs as soon as the sweep before it is past
-  the block's far neighbour), so the last sweep emits block by block and only a few blocks'
-  meshes are held at a time.
+  frames. A longer clip is solved by block Gauss-Seidel in blocks of `FULL_BLOCK` frames (one
+  compile): a forward sweep (the frame before each block held, the frame after it free), then
+  cycles of a coarse correction in time (`_coarse`: the same energy on every k-th frame, for the
+  error that is smooth over hundreds of frames, which sweeps alone remove slowly) and a sweep
+  with both neighbours held, the block boundaries moved by half a block from one sweep to the
+  next, until a cycle changes less than `FULL_TOL` (at most `FULL_CYCLES`). Each block solve is
+  exact for its neighbours, so this converges to the joint solve (0.002 px on 1000 frames at
+  1080p, bench/full_segments.py). The last sweep emits block by block. A clip longer than
+  `FULL_WINDOW` frames is solved in windows of that many frames, each emitting all but its last
+  `FULL_OVERLAP` (its lookahead) and holding the frame before it as emitted; a window holds
+  only its own meshes (a few tens of MB at 1080p), so memory does not grow with the clip.
 
 Every emitted mesh is checked for folds (`unfold`) and is the mesh held for the next block.
 """
@@ -42,6 +45,10 @@ __all__ = ["Emitted", "paper_similarity", "StreamSchedule", "FullSchedule", "FUL
            "FULL_CYCLES", "FULL_WINDOW", "FULL_OVERLAP"]
 
 FULL_BLOCK = 128  # full mode: frames per block of a long clip (fits 2 GB at 1080p)
+FULL_WINDOW = 2048  # full mode: the frames of one Gauss-Seidel window of a long clip
+FULL_OVERLAP = 512  # full mode: a window's frames after those it emits (lookahead)
+FULL_CYCLES = 4  # full mode: the most coarse-correction + sweep cycles per window
+FULL_TOL = 0.02  # px: a window's cycles stop once a coarse step and a sweep change less
 
 
 class Emitted(NamedTuple):
@@ -93,9 +100,10 @@ class _Base:
         if t < 1.0:
             self.folds.append((m, t))
             warnings.warn(
-                f"jaxwarp: frame {m}'s correction would fold the mesh (is the focal length "
-                f"right? the field of view is very wide); it is scaled by {t:.3f} so that every "
-                f"quad keeps a positive area", RuntimeWarning, stacklevel=4)
+                "jaxwarp: the correction would fold the mesh (is the focal length right? the "
+                "field of view is very wide): such frames are scaled toward the grid so that "
+                "every quad keeps a positive area (Emitted.strength, SolverStats.folds)",
+                RuntimeWarning, stacklevel=4)
         given = set(self.store.ids[m])  # the input's faces (not the gap-filled ones)
         sim = {tid: paper_similarity(theta[slots[tid]], fd.face_centre[k])
                for k, tid in enumerate(fd.face_ids.tolist()) if tid in given}
@@ -150,12 +158,6 @@ class StreamSchedule(_Base):
             del self._warm[i]
         self.store.drop(self.next)
         return out
-
-
-FULL_WINDOW = 2048  # full mode: the frames of one Gauss-Seidel window of a long clip
-FULL_OVERLAP = 512  # full mode: a window's frames after those it emits (lookahead)
-FULL_CYCLES = 4  # full mode: the most coarse-correction + sweep cycles per window
-FULL_TOL = 0.02  # px: a window's cycles stop once a coarse step and a sweep change less
 
 
 class FullSchedule(_Base):

@@ -23,7 +23,7 @@ from .._config import Config
 from ..energy import FrameData, frame_data
 from ..projection import uniform_grid
 from ._cache import enable_compilation_cache
-from ._driver import BlockDriver, time_bucket
+from ._driver import BlockDriver, SlotAssigner, time_bucket
 from ._frames import FrameStore
 from ._gaps import HOLD, MAX_GAP
 from ._schedule import (FULL_BLOCK, FULL_CYCLES, FULL_OVERLAP, FULL_WINDOW, Emitted,
@@ -237,8 +237,8 @@ class MeshSolver:
 
         def work():
             with self._lock:
-                slots = [self._store.assigner.__class__().assign(example.face_ids.tolist())]
-                self._driver.warm_up(example, slots[0], T)
+                slots = SlotAssigner().assign(example.face_ids.tolist())
+                self._driver.warm_up(example, slots, T)
 
         if not background:
             work()
