@@ -68,6 +68,8 @@ def test_finish_is_lazy_and_final():
     assert [e.index for e in it] == [3, 4, 5]
     with pytest.raises(RuntimeError, match="after finish"):
         s.push(_clip(1)[0])
+    with pytest.raises(RuntimeError, match="finish.. was called before"):
+        s.finish()
 
 
 def test_compact_frames_stream_like_frame_data():

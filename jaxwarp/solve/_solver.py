@@ -180,6 +180,8 @@ class MeshSolver:
     def finish(self) -> Iterator[Emitted]:
         """The frames not emitted yet, in order: a generator that solves as it is consumed
         (full mode: block by block)."""
+        if self._finished:
+            raise RuntimeError("finish() was called before: a MeshSolver solves one clip")
         self._finished = True
         if self._store.received == 0:
             raise ValueError("no frames to solve")
