@@ -1,5 +1,5 @@
 """Start-up: the command line and the package import neither JAX nor onnxruntime until a
-correction runs (`python -m bench.startup` times `jaxwarp --help`)."""
+correction runs (`python -m bench.cli_startup` times `jaxwarp --help`)."""
 
 import os
 import subprocess
