@@ -79,7 +79,8 @@ def correct_video(frames: UInt8[np.ndarray, "N H W 3"], focal, *, faces=None,
     n, H, W = frames.shape[:3]
     focals = check_focals(focal, n)
     corrector = Corrector(preset, mode=mode, past=past, lookahead=lookahead, stride=stride,
-                          strength=strength, observers=observers, **check_overrides(overrides))
+                          strength=strength, observers=observers, n_frames=n,
+                          **check_overrides(overrides))
     faces = check_count("faces", faces, n)
     lines = check_count("lines", lines, n)
     if faces is not None:

@@ -36,7 +36,7 @@ from ._checks import (check_focal, check_frame, check_lines, check_mask, check_o
 from ._config import Config, make_config
 from .energy import compact_frame, frame_data, validate_boxes
 from .projection import uniform_grid
-from .solve import MODES, SlotAssigner, StreamingSolver, check_stride, compile_count, full_segments
+from .solve import MODES, MeshSolver, check_stride
 
 __all__ = ["Corrector", "Corrected", "FrameInfo", "CorrectorStats", "Observer", "Progress",
            "METHODS", "similarity_arrays"]
@@ -168,100 +168,6 @@ class Progress(Observer):
 
 
 # --------------------------------------------------------------------------------------------
-# The solver, behind the block driver's interface
-# --------------------------------------------------------------------------------------------
-
-
-@dataclass
-class _Emitted:
-    index: int
-    mesh: Mesh
-    similarity: dict
-    error_px: float
-    iterations: int | None
-    converged: bool
-
-
-@dataclass
-class _SolverStats:
-    solves: int = 0
-    iterations: int | None = None
-    max_error_px: float = 0.0
-    compiles: int = 0
-
-
-class _MeshSolver:
-    """Today's `StreamingSolver` and `full_segments` behind the interface of the block driver
-    that replaces them (`MeshSolver(cfg, mode, past, lookahead, stride, n_frames)`, `push(fd) ->
-    [Emitted]`, `finish()` yielding the rest block by block, `stats`).
-
-    Streaming modes run `StreamingSolver(keep_meshes=True)` and take each emitted frame's
-    similarity and error from the lists that it keeps, emptying them as it goes so that nothing
-    grows with the stream. Full mode collects the records and solves them in `finish()`.
-    """
-
-    def __init__(self, cfg: Config, mode: str, past: int = 8, lookahead: int = 8,
-                 stride: int = 1, n_frames: int | None = None):
-        self.cfg, self.mode, self.stride = cfg, mode, stride
-        self.stats = _SolverStats()
-        self._compiles0 = compile_count()
-        self._records: list = []
-        self._faces: dict[int, tuple] = {}  # index -> (ids, centres, slots) until emitted
-        self._slots = SlotAssigner()  # the solver's own assignment, replayed for the similarity
-        self._received = 0
-        self._st = None
-        if mode != "full":
-            self._st = StreamingSolver(cfg, mode=mode, past=past, lookahead=lookahead,
-                                       keep_meshes=True, stride=stride)
-
-    def push(self, fd) -> list[_Emitted]:
-        if self._st is None:
-            self._records.append(fd)
-            return []
-        ids = fd.face_ids.tolist()
-        self._faces[self._received] = (ids, np.asarray(fd.face_centre), self._slots.assign(ids))
-        self._received += 1
-        out = self._take(self._st.push(fd))
-        self.stats.solves += bool(out)
-        return out
-
-    def finish(self) -> Iterator[_Emitted]:
-        if self._st is not None:
-            out = self._take(self._st.finish())
-            self.stats.solves += -(-len(out) // self.stride)
-            yield from out
-            return
-        if not self._records:
-            return
-        for seg in full_segments(self.cfg, self._records):
-            self.stats.solves += 1
-            for j, mesh in enumerate(seg.meshes):
-                sim = {tid: rows[j] for tid, rows in seg.similarity.items()
-                       if np.all(np.isfinite(rows[j]))}
-                yield self._note(_Emitted(seg.start + j, mesh, sim, float(seg.error_px[j]), None,
-                                          bool(seg.converged)))
-
-    def _take(self, pairs) -> list[_Emitted]:
-        from .solve._modes import _paper_similarity  # the adapter's one private import
-
-        st = self._st
-        out = []
-        for (index, mesh), theta, err in zip(pairs, st.thetas, st.errors):
-            ids, centres, slots = self._faces.pop(index)
-            sim = {tid: _paper_similarity(theta[slots[tid]], centres[k])
-                   for k, tid in enumerate(ids)}
-            ok = bool(np.isfinite(err) and err <= 2.0 * self.cfg.tol_px)
-            out.append(self._note(_Emitted(index, mesh, sim, float(err), None, ok)))
-        st.thetas.clear(), st.errors.clear(), st.all_slots.clear(), st._meshes.clear()
-        return out
-
-    def _note(self, e: _Emitted) -> _Emitted:
-        self.stats.max_error_px = max(self.stats.max_error_px, e.error_px)
-        self.stats.compiles = compile_count() - self._compiles0
-        return e
-
-
-# --------------------------------------------------------------------------------------------
 # The pipeline
 # --------------------------------------------------------------------------------------------
 
@@ -300,6 +206,10 @@ class Corrector:
         observers: `Observer`s (the debug writer, a progress bar).
         perception: a `jaxwarp.perception.Perception` to use (default: built on first need with
             `box_scale=face_expand`, so the face regions that lines keep out of follow the config).
+        n_frames: the video's length when known: past and lookahead beyond it are clamped (with
+            a warning), and full mode compiles its block shape while the frames are perceived.
+        precompile: compile the solve for the first frame's shapes in the background while the
+            next frames are perceived (`MeshSolver.precompile`).
         overrides: single `Config` fields (weights, rows, cols, ...).
     """
 
@@ -309,7 +219,8 @@ class Corrector:
                  fir_taps: int | Sequence[float] | None = None, fit: str = "crop",
                  pannini_d: float = 1.0, zorin_barr_lambda: float = 0.5,
                  keep_frames: bool = True, observers: Iterable[Observer] = (),
-                 perception=None, **overrides):
+                 perception=None, n_frames: int | None = None, precompile: bool = True,
+                 **overrides):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         if method not in METHODS:
@@ -334,6 +245,8 @@ class Corrector:
             raise ValueError("give a config or overrides, not both (config.replace(...) "
                              "changes a config)")
         self.keep_frames = bool(keep_frames)
+        self.n_frames = None if n_frames is None else int(n_frames)
+        self.precompile = bool(precompile)
         self.observers = list(observers)
         self._perception = perception
         self.reset()
@@ -359,8 +272,11 @@ class Corrector:
         """Whether `finish()` renders only frames given again (full mode, `keep_frames=False`)."""
         return self._solver_mode == "full" and not self.keep_frames
 
-    def reset(self) -> None:
-        """Start a new video (of any size): the state goes, the models and compiled code stay."""
+    def reset(self, n_frames: int | None = None) -> None:
+        """Start a new video (of any size; `n_frames`: its length when known): the state goes,
+        the models and compiled code stay."""
+        if n_frames is not None:
+            self.n_frames = int(n_frames)
         self.cfg: Config | None = None
         self.grid: Float[np.ndarray, "R C 2"] | None = None
         self.size: tuple[int, int] | None = None
@@ -421,6 +337,10 @@ class Corrector:
             info.lines = fd.lines  # the record's float32 copy: a long video keeps one, not two
         else:
             fd = frame_data(self.cfg, focal, faces, mask, lines)
+        if index == 0 and self.precompile and (self._solver_mode != "full" or self.n_frames):
+            example = fd if self._solver_mode != "full" else frame_data(
+                self.cfg, focal, faces, mask, lines)
+            self._solver.precompile(example, background=True)
         return self._out(self._solver.push(fd))
 
     def finish(self, frames_again: Iterable | None = None) -> Iterator[Corrected]:
@@ -470,7 +390,11 @@ class Corrector:
         elif (cfg.height, cfg.width) != (height, width):
             raise ValueError(f"config is for {cfg.width}x{cfg.height} frames, frame 0 is "
                              f"{width}x{height}")
-        self._solver = _MeshSolver(cfg, self.mode, self.past, self.lookahead, self.stride)
+        self._solver = MeshSolver(cfg, self.mode, self.past, self.lookahead, self.stride,
+                                  n_frames=self.n_frames)
+        from .render import Renderer  # one per video: it warm-starts from the last frame
+
+        self._renderer = Renderer(height, width)
         self.cfg, self.size = cfg, (height, width)
         self.grid = uniform_grid(height, width, cfg.rows, cfg.cols)
 
@@ -499,7 +423,7 @@ class Corrector:
             lines = check_lines(p.line_tracker.update(frame, exclude=excl))
         return faces, mask, lines
 
-    def _out(self, emitted: list[_Emitted], again: Iterator | None = None) -> list[Corrected]:
+    def _out(self, emitted: list, again: Iterator | None = None) -> list[Corrected]:
         """Solver output -> FIR (shih-fir) -> blend and render."""
         recs = []
         for e in emitted:
@@ -516,8 +440,6 @@ class Corrector:
         return recs
 
     def _render(self, index: int, mesh, again: Iterator | None) -> Corrected:
-        from .render import render_frame
-
         info = self._pending.pop(index)
         mesh = np.asarray(mesh, dtype=np.float64)
         if self.strength != 1.0:
@@ -531,7 +453,7 @@ class Corrector:
             if isinstance(got, tuple):
                 got, info.meta = got
             frame = info.source = check_frame(got, index, self.size)
-        out = None if frame is None else render_frame(frame, mesh)
+        out = None if frame is None else self._renderer.render(frame, mesh)
         return self._emit(Corrected(index, out, mesh, info))
 
     def _emit(self, rec: Corrected) -> Corrected:

@@ -94,15 +94,15 @@ def test_the_demo_stops_at_the_next_frame_too(tmp_path, capsys, monkeypatch):
     from jaxwarp import render
 
     calls = {"n": 0}
-    real = render.render_frame
+    real = render.Renderer.render
 
-    def render_then_signal(frame, mesh, **kw):  # the real renderer; SIGINT after frame 1
+    def render_then_signal(self, frame, mesh, **kw):  # the real renderer; SIGINT after frame 1
         calls["n"] += 1
         if calls["n"] == 2:
             os.kill(os.getpid(), signal.SIGINT)
-        return real(frame, mesh, **kw)
+        return real(self, frame, mesh, **kw)
 
-    monkeypatch.setattr(render, "render_frame", render_then_signal)
+    monkeypatch.setattr(render.Renderer, "render", render_then_signal)
     d = tmp_path / "demo"
     assert main(["demo", "--out-dir", str(d), "-q", "--size", "160x120", "--frames", "4",
                  "--set", "rows=13", "--set", "cols=17"]) == 130

@@ -1,5 +1,6 @@
 """MeshSolver, the one streaming object: what it emits and reports, and the input it refuses."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -116,7 +117,8 @@ def test_bad_frames_are_refused_with_a_clear_error():
     other = make_config("default", height=H, width=W, rows=5, cols=5)
     with pytest.raises(ValueError, match="5x5 mesh"):
         s.push(frame_data(other, FOCAL, [FACE_A]))
-    fd = frame_data(CFG, FOCAL, [FACE_A, (0, 100.0, 60.0, 130.0, 92.0)])
+    fd = frame_data(CFG, FOCAL, [FACE_A, (FACE_A[0] + 1, 100.0, 60.0, 130.0, 92.0)])
+    fd = dataclasses.replace(fd, face_ids=np.full_like(fd.face_ids, FACE_A[0]))  # made by hand
     with pytest.raises(ValueError, match="same track id"):
         s.push(fd)
     with pytest.raises(TypeError, match="Config"):

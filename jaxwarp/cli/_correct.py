@@ -47,7 +47,8 @@ def check_options(args) -> None:
         raise CLIError(f"--stride: {exc} (--mode {args.mode})") from exc
 
 
-def make_corrector(args, *, mode: str | None = None, observers=(), keep_frames: bool = True):
+def make_corrector(args, *, mode: str | None = None, observers=(), keep_frames: bool = True,
+                   n_frames: int | None = None):
     """The `Corrector` that the options ask for, or a one-line error."""
     check_options(args)
     mode = mode or args.mode
@@ -57,7 +58,8 @@ def make_corrector(args, *, mode: str | None = None, observers=(), keep_frames: 
             stride=args.stride if mode == args.mode else 1, method=args.method,
             strength=args.strength, fir_taps=args.fir_taps, fit=args.fit,
             pannini_d=args.pannini_d, zorin_barr_lambda=args.zorin_barr_lambda,
-            keep_frames=keep_frames, observers=observers, **(args.set or {}))
+            keep_frames=keep_frames, observers=observers, n_frames=n_frames,
+            **(args.set or {}))
     except (TypeError, ValueError) as exc:
         raise CLIError(str(exc)) from exc
 
@@ -94,7 +96,8 @@ def cmd_correct(args) -> int:
         debug = DebugWriter(args.debug, every=debug_every(src.n, args.debug_every),
                             fps=float(src.fps), method=args.method)
         observers.append(debug)
-    corrector = make_corrector(args, observers=observers, keep_frames=False)
+    corrector = make_corrector(args, observers=observers, keep_frames=False,
+                               n_frames=src.n or None)
     sink = Sink(out, src, args)
     try:
         with warnings.catch_warnings():  # said once below, in the command line's words
@@ -170,7 +173,7 @@ def _correct_photo(args) -> int:
 
         observers.append(DebugWriter(args.debug, every=1, method=args.method))
     # one frame: the joint solve of `correct_image` (lines included), whatever --mode says
-    corrector = make_corrector(args, mode="full", observers=observers)
+    corrector = make_corrector(args, mode="full", observers=observers, n_frames=1)
     recs = corrector.push(img, focal)
     recs += list(corrector.finish())
     check()

@@ -123,6 +123,10 @@ class StreamSchedule(_Base):
         self._held: Held | None = None  # frame next - 1 as emitted
         self._warm: dict[int, tuple] = {}  # frame -> (X, theta) of the latest block holding it
 
+    def has_ready(self) -> bool:
+        """Whether `ready()` has a block to solve (cheap; takes no lock)."""
+        return self.next + self.lookahead < self.store.received
+
     def ready(self) -> list[Emitted]:
         out = []
         while self.next + self.lookahead < self.store.received:
@@ -172,6 +176,9 @@ class FullSchedule(_Base):
         self.window, self.overlap = max(int(window), 2 * int(block)), int(overlap)
         self.sweep_change: list[float] = []  # per sweep, the largest vertex change it made
         self.coarse_change: list[float] = []  # per coarse step, its largest correction
+
+    def has_ready(self) -> bool:
+        return False
 
     def ready(self) -> list[Emitted]:
         return []

@@ -174,6 +174,8 @@ class MeshSolver:
         if self._finished:
             raise RuntimeError("push() after finish(): make a new MeshSolver for a new clip")
         self._store.add(frame)
+        if not self._schedule.has_ready():  # nothing to solve: no wait for a precompile
+            return []
         with self._lock:
             return self._note(self._schedule.ready())
 
