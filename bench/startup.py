@@ -24,7 +24,7 @@ import time
 from bench._common import ROOT, git_commit
 
 CHILD = r"""
-import json, sys, time
+import json, sys, threading, time
 t0 = time.perf_counter()
 import numpy as np
 import jaxwarp
@@ -40,14 +40,25 @@ focal = jaxwarp.projection.focal_from_fov(103, 480, 640)
 frames = [jaxwarp.frame_data(cfg, focal, faces[t], None, lines[t]) for t in range(n)]
 t1 = time.perf_counter()
 s = MeshSolver(cfg, a["mode"], past=a["past"], lookahead=a["lookahead"])
+ready = []
 if a["precompile"]:
-    s.precompile(frames[0])
+    th = s.precompile(frames[0])
+    w = threading.Thread(target=lambda: (th.join(), ready.append(time.perf_counter() - t1)))
+    w.start()
 first = None
+solves = []
 for fd in frames:
-    if s.push(fd) and first is None:
+    t = time.perf_counter()
+    out = s.push(fd)
+    if out:
+        solves.append(time.perf_counter() - t)
+    if out and first is None:
         first = time.perf_counter() - t1
+if a["precompile"]:
+    w.join()
 list(s.finish())
 print(json.dumps(dict(import_s=t_import, first_frame_s=first, compiles=s.stats.compiles,
+                      ready_s=ready[0] if ready else None, solve_s=float(np.median(solves[1:])),
                       total_s=time.perf_counter() - t0)))
 """
 
@@ -78,9 +89,11 @@ def main() -> int:
         env = dict(os.environ, JAXWARP_CACHE_DIR=tmp)
         for run in ("first run (empty cache)", "second run (cache written by the first)"):
             r = child(spec, env)
+            ready = "" if r["ready_s"] is None else f"solve ready after {r['ready_s']:.2f} s, "
             print(f"{run}: first frame {r['first_frame_s']:.2f} s after the solver's creation "
-                  f"({r['compiles']} compiles); import {r['import_s']:.2f} s; process "
-                  f"{r['process_s']:.1f} s; load {os.getloadavg()[0]:.1f}", flush=True)
+                  f"({ready}{r['compiles']} compiles; a later solve {r['solve_s']:.2f} s); "
+                  f"import {r['import_s']:.2f} s; process {r['process_s']:.1f} s; load "
+                  f"{os.getloadavg()[0]:.1f}", flush=True)
         off = child(spec, dict(os.environ, JAXWARP_CACHE_DIR="off"))
         print(f"cache off: first frame {off['first_frame_s']:.2f} s; load "
               f"{os.getloadavg()[0]:.1f}", flush=True)

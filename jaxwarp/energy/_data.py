@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import cv2
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
@@ -444,7 +445,8 @@ def stack_block(cfg: Config, frames: list, slots: list[dict], T: int, F: int, K:
         prev_x = np.zeros((R, C, 2))
     if prev_theta is None:
         prev_theta = np.tile(np.array([1.0, 0.0, 0.0, 0.0]), (F, 1))
-    as_f = lambda a: jnp.asarray(a, dtype=dtype)  # noqa: E731
+    # converted on the host: a conversion on the device would compile for every new shape
+    as_f = lambda a: jax.device_put(np.asarray(a, dtype=np.dtype(dtype)))  # noqa: E731
     return Block(
         grid=as_f(grid), dstereo=as_f(dstereo), fw=as_f(fw), fcen=as_f(fcen),
         fscale=as_f(fscale), fempty=as_f(fempty), coh=as_f(coh), tlink=as_f(tlink),

@@ -28,12 +28,13 @@ from jaxtyping import Array, Bool, Float, Int, PyTree, Scalar
 
 from .._config import Config
 from ..energy import Block, residuals
+from ._cache import Exported, variants
 from ._normal import FaceGeometry, Preconditioner, Stencil, face_rel, face_window
 from ._normal import make_preconditioner, normal_mv, stencil
 from ._pcg import NormalPCG, pcg
 
-__all__ = ["BlockSolution", "HeldAfter", "held_after", "solve_block", "identity_start",
-           "compile_count", "lower_solve_block", "held_after_residuals", "block_gradient",
+__all__ = ["BlockSolution", "HeldAfter", "held_after", "solve_block", "identity_start", "host_start",
+           "compile_count", "compile_solve_block", "lower_solve_block", "held_after_residuals", "block_gradient",
            "solve_linear"]
 
 Solution = tuple[Float[Array, "T R C 2"], Float[Array, "T F 4"]]
@@ -105,8 +106,8 @@ def held_after(block: Block, cfg: Config, n: int | None = None, x=None, theta=No
         for tid, s in (slots or {}).items():
             if s < F and present[s] and (tracks or {}).get(tid) == s:
                 coh[n - 1, s] = cfg.coherence
-    return HeldAfter(tlink=jnp.asarray(tl, dt), x=jnp.asarray(hx, dt), coh=jnp.asarray(coh, dt),
-                     theta=jnp.asarray(th, dt))
+    put = lambda a: jax.device_put(np.asarray(a, dt))  # noqa: E731 (on the host: no compile)
+    return HeldAfter(tlink=put(tl), x=put(hx), coh=put(coh), theta=put(th))
 
 
 def held_after_residuals(y: Solution, after: HeldAfter):
@@ -125,6 +126,21 @@ def identity_start(block: Block) -> Solution:
     T, F = block.fw.shape[:2]
     X = jnp.zeros_like(block.dstereo)
     theta = jnp.broadcast_to(jnp.array([1.0, 0.0, 0.0, 0.0], X.dtype), (T, F, 4))
+    return X, theta
+
+
+def host_start(block: Block, warm=None) -> tuple[np.ndarray, np.ndarray]:
+    """`identity_start` made on the host, as numpy arrays (no device op to compile), with
+    frame j set to `warm[j]` = (X (R, C, 2), theta (F', 4)) where it is given."""
+    T, F = block.fw.shape[:2]
+    dt = np.dtype(block.dstereo.dtype)
+    X = np.zeros(block.dstereo.shape, dt)
+    theta = np.tile(np.array([1.0, 0.0, 0.0, 0.0], dt), (T, F, 1))
+    for j, w in enumerate((warm or [])[:T]):
+        if w is not None:
+            X[j] = w[0]
+            k = min(F, np.shape(w[1])[0])
+            theta[j, :k] = np.asarray(w[1])[:k]
     return X, theta
 
 
@@ -208,13 +224,11 @@ class _GaussNewton(optx.AbstractGaussNewton):
         self.verbose = lambda **kw: None
 
 
-_TRACES = [0]  # traces of the solve in this process (each one an XLA compile or a cache load)
-
-
 def compile_count() -> int:
-    """How many variants of the solve this process has traced and compiled (a recompile
-    counter: each is one XLA compile, or one load from the persistent compilation cache)."""
-    return _TRACES[0]
+    """How many variants of the solve this process has made ready (a recompile counter: each
+    is one trace and XLA compile, or one load of the exported solve and its executable from
+    the caches on disk, `jaxwarp.solve._cache`)."""
+    return variants()
 
 
 def solve_block(block: Block, y0: Solution, cfg: Config, *, after: HeldAfter | None = None,
@@ -231,7 +245,19 @@ def solve_block(block: Block, y0: Solution, cfg: Config, *, after: HeldAfter | N
         window = face_window(block)
     if after is None:
         after = held_after(block, cfg)
-    return _solve(block, y0, after, cfg=cfg, window=tuple(window))
+    return _SOLVE(block, y0, after, cfg=cfg, window=tuple(window))
+
+
+def compile_solve_block(block: Block, y0: Solution, cfg: Config, *,
+                        after: HeldAfter | None = None,
+                        window: tuple[int, int] | None = None) -> None:
+    """Make `solve_block`'s variant for these arguments ready without solving: compiled, or
+    loaded from the caches on disk."""
+    if window is None:
+        window = face_window(block)
+    if after is None:
+        after = held_after(block, cfg)
+    _SOLVE.prepare(block, y0, after, cfg=cfg, window=tuple(window))
 
 
 def lower_solve_block(block: Block, y0: Solution, cfg: Config, *,
@@ -247,7 +273,6 @@ def lower_solve_block(block: Block, y0: Solution, cfg: Config, *,
 
 @functools.partial(jax.jit, static_argnames=("cfg", "window"))
 def _solve(block: Block, y0: Solution, after: HeldAfter, cfg: Config, window) -> BlockSolution:
-    _TRACES[0] += 1  # runs once per trace, not per call
     data = _make_data(block, cfg, window, after)
     lin = NormalPCG(matvec=functools.partial(_mv, cfg=cfg), precond=_pc, data=data,
                     tol=cfg.tol_px, max_steps=cfg.max_iters)
@@ -277,12 +302,11 @@ def block_gradient(block: Block, y: Solution, cfg: Config, *, after: HeldAfter |
     the block's unknowns (the energy only links neighbouring frames)."""
     if after is None:
         after = held_after(block, cfg)
-    return _gradient(block, y, after, cfg=cfg)
+    return _GRADIENT(block, y, after, cfg=cfg)
 
 
 @functools.partial(jax.jit, static_argnames=("cfg",))
 def _gradient(block: Block, y: Solution, after: HeldAfter, cfg: Config) -> Solution:
-    _TRACES[0] += 1
     fn = functools.partial(_fn, cfg=cfg)
     args = (block, after)
     r, vjp = jax.vjp(lambda v: fn(v, args), y)
@@ -294,15 +318,21 @@ def solve_linear(block: Block, rhs: Solution, cfg: Config, *, window=None):
     included, their values not), by the same PCG: ((T, R, C, 2), (T, F, 4), CG steps)."""
     if window is None:
         window = face_window(block)
-    return _linear(block, rhs, held_after(block, cfg), cfg=cfg, window=tuple(window))
+    return _LINEAR(block, rhs, held_after(block, cfg), cfg=cfg, window=tuple(window))
 
 
 @functools.partial(jax.jit, static_argnames=("cfg", "window"))
 def _linear(block: Block, rhs: Solution, after: HeldAfter, cfg: Config, window):
-    _TRACES[0] += 1
     data = _make_data(block, cfg, window, after)
     zero = jax.tree.map(jnp.zeros_like, rhs)
     x, steps, _ = pcg(lambda y: _mv(y, data, cfg), lambda y: _pc(y, data), rhs, zero,
                       tol=cfg.tol_px, max_steps=cfg.max_iters)
     return x[0], x[1], steps
 
+
+
+# Each variant is traced once and kept on disk as exported StableHLO (`_cache.Exported`): a new
+# run of a cached shape skips the seconds of tracing.
+_SOLVE = Exported("solve", _solve, lambda leaves: BlockSolution(*leaves))
+_GRADIENT = Exported("gradient", _gradient, tuple)
+_LINEAR = Exported("linear", _linear, tuple)

@@ -14,14 +14,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Sequence
 
-import jax.numpy as jnp
+import jax
 import numpy as np
 from jaxtyping import Float
 
 from .._config import Config
 from ..energy import FrameData, bucket, rows_bucket, stack_block
 from ..energy._data import MAX_ROWS_PER_QUAD
-from ._core import block_gradient, compile_count, held_after, identity_start, solve_block
+from ._core import (block_gradient, compile_count, compile_solve_block, held_after, host_start,
+                    solve_block)
 from ._normal import face_window
 
 __all__ = ["BlockDriver", "BlockResult", "Held", "SlotAssigner", "time_bucket", "MIN_SLOTS"]
@@ -195,12 +196,9 @@ class BlockDriver:
         neighbours held it is the whole clip's gradient restricted to these frames."""
         n = len(frames)
         block, hold, (T, F, K) = self._stack(frames, slots, T, before, after)
-        X0, th0 = (np.array(a) for a in identity_start(block))
-        for j, w in enumerate(y):
-            X0[j] = w[0]
-            th0[j] = _theta_rows(w[1], F)
+        y0 = tuple(jax.device_put(a) for a in host_start(block, list(y)))
         c0 = compile_count()
-        gX, gth = block_gradient(block, (jnp.asarray(X0), jnp.asarray(th0)), self.cfg, after=hold)
+        gX, gth = block_gradient(block, y0, self.cfg, after=hold)
         self.compiles += compile_count() - c0
         return np.asarray(gX, np.float64)[:n], np.asarray(gth, np.float64)[:n]
 
@@ -219,14 +217,8 @@ class BlockDriver:
         n = len(frames)
         block, hold, key = self._stack(frames, slots, T, before, after)
         T, F, K = key
-        y0 = identity_start(block)
-        if warm is not None and any(w is not None for w in warm):
-            X0, th0 = np.array(y0[0]), np.array(y0[1])
-            for j, w in enumerate(warm[:T]):
-                if w is not None:
-                    X0[j] = w[0]
-                    th0[j] = _theta_rows(w[1], F)
-            y0 = (jnp.asarray(X0), jnp.asarray(th0))
+        # made on the host and put on the device as they are: no device op to compile
+        y0 = tuple(jax.device_put(a) for a in host_start(block, None if warm is None else list(warm)))
         window = self._window(block, key)
         c0 = compile_count()
         sol = solve_block(block, y0, self.cfg, after=hold, window=window)
@@ -254,7 +246,8 @@ class BlockDriver:
         old = self._windows.get(key, (0, 0))
         window = self._windows[key] = (max(wr, old[0]), max(wc, old[1]))
         c0 = compile_count()
-        solve_block(block, identity_start(block), self.cfg, window=window).X.block_until_ready()
+        y0 = tuple(jax.device_put(a) for a in host_start(block))
+        compile_solve_block(block, y0, self.cfg, window=window)  # compiled or loaded, not run
         n = compile_count() - c0
         self.compiles += n
         return n
