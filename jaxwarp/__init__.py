@@ -20,6 +20,7 @@ _LAZY = {
     "correct_video": "._api", "correct_image": "._api", "CorrectionResult": "._api",
     "Corrector": ".pipeline", "Corrected": ".pipeline", "FrameInfo": ".pipeline",
     "CorrectorStats": ".pipeline", "Observer": ".pipeline", "Progress": ".pipeline",
+    "FrameInput": ".pipeline",
     "FrameData": ".energy", "frame_data": ".energy", "CompactFrame": ".energy",
     "compact_frame": ".energy",
     "solve_meshes": ".solve", "full_segments": ".solve", "Segment": ".solve",
@@ -27,8 +28,8 @@ _LAZY = {
 }
 
 __all__ = [
-    "Corrector", "Corrected", "FrameInfo", "CorrectorStats", "Observer", "Progress",
-    "correct_video", "correct_image", "CorrectionResult", "Config", "make_config", "PRESETS",
+    "Corrector", "Corrected", "FrameInput", "FrameInfo", "CorrectorStats", "Observer",
+    "Progress", "correct_video", "correct_image", "CorrectionResult", "Config", "make_config", "PRESETS",
     "FrameData", "frame_data", "CompactFrame", "compact_frame", "solve_meshes", "full_segments",
     "Segment", "StreamingSolver", "SolveResult", "MODES",
     "projection",

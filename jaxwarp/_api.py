@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -12,7 +13,7 @@ from ._checks import (check_count, check_focals, check_frames, check_lines, chec
                       check_overrides, check_focal)
 from ._config import Config
 from .energy import validate_boxes
-from .pipeline import Corrector, Observer, similarity_arrays
+from .pipeline import Corrector, FrameInput, Observer, similarity_arrays
 
 __all__ = ["CorrectionResult", "correct_video", "correct_image", "check_frames", "check_focal"]
 
@@ -54,7 +55,7 @@ def correct_video(frames: UInt8[np.ndarray, "N H W 3"], focal, *, faces=None,
                   masks: Bool[np.ndarray, "N H W"] | None = None, lines=None, mode: str = "full",
                   past: int = 8, lookahead: int = 8, preset: str = "default", stride: int = 1,
                   strength: float = 1.0, observers: Sequence[Observer] = (),
-                  **overrides) -> CorrectionResult:
+                  staged: bool = True, **overrides) -> CorrectionResult:
     """Correct the face distortion of a wide-angle video.
 
     Args:
@@ -72,6 +73,8 @@ def correct_video(frames: UInt8[np.ndarray, "N H W 3"], focal, *, faces=None,
         strength: 0 (no correction) to 1 (full).
         observers: `jaxwarp.Observer`s of the `Corrector` (a `jaxwarp.Progress` bar, the
             `jaxwarp.debug.DebugWriter`).
+        staged: perceive the next frames in a thread while the solve and the rendering run
+            (`Corrector.run`); False runs every stage on this thread. The result is the same.
 
     Every argument is checked before any work starts. This is a loop over a `Corrector`.
     """
@@ -90,13 +93,11 @@ def correct_video(frames: UInt8[np.ndarray, "N H W 3"], focal, *, faces=None,
         masks = [check_mask(masks[i], H, W, name=f"masks[{i}]") for i in range(n)]
     if lines is not None:
         lines = [check_lines(seg, where=f" in frame {i}") for i, seg in enumerate(lines)]
-    records = []
-    for i in range(n):
-        records += corrector.push(frames[i], focals[i],
-                                  faces=None if faces is None else faces[i],
-                                  mask=None if masks is None else masks[i],
-                                  lines=None if lines is None else lines[i])
-    records += list(corrector.finish())
+    inputs = (FrameInput(frames[i], focals[i], None if faces is None else faces[i],
+                         None if masks is None else masks[i], None if lines is None else lines[i])
+              for i in range(n))
+    with contextlib.closing(corrector.run(inputs, staged=staged)) as run:
+        records = list(run)
     infos = [r.info for r in records]
     return CorrectionResult(
         frames=np.stack([r.frame for r in records]), meshes=np.stack([r.mesh for r in records]),

@@ -23,6 +23,7 @@ corrects many videos.
 from __future__ import annotations
 
 import sys
+import time
 import warnings
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Iterator, NamedTuple, Sequence
@@ -34,12 +35,13 @@ from . import baselines as B
 from ._checks import (check_focal, check_frame, check_lines, check_mask, check_overrides,
                       check_strength, check_window)
 from ._config import Config, make_config
+from ._stages import StageClock, ahead
 from .energy import compact_frame, frame_data, validate_boxes
 from .projection import uniform_grid
 from .solve import MODES, MeshSolver, check_stride
 
-__all__ = ["Corrector", "Corrected", "FrameInfo", "CorrectorStats", "Observer", "Progress",
-           "METHODS", "similarity_arrays"]
+__all__ = ["Corrector", "Corrected", "FrameInput", "FrameInfo", "CorrectorStats", "Observer",
+           "Progress", "METHODS", "similarity_arrays"]
 
 METHODS = B.METHODS  # "ours", the global projections, "shih" and "shih-fir"
 Face = tuple[int, float, float, float, float]
@@ -77,6 +79,28 @@ class FrameInfo:
     meta: Any = None
 
 
+class FrameInput(NamedTuple):
+    """One frame for `Corrector.run`: what `Corrector.push` takes (`faces`, `mask`, `lines`:
+    None is perceived; `meta` comes back in the frame's `FrameInfo`)."""
+
+    frame: UInt8[np.ndarray, "H W 3"]
+    focal: float
+    faces: Any = None
+    mask: Any = None
+    lines: Any = None
+    meta: Any = None
+
+
+class _Prepared(NamedTuple):
+    """A frame perceived and reduced to its energy data (`fd`; None for a global projection),
+    ready for the solve."""
+
+    frame: np.ndarray
+    info: "FrameInfo"
+    mask: np.ndarray | None
+    fd: Any
+
+
 class Corrected(NamedTuple):
     """One corrected frame: `frame` (H, W, 3) uint8 (None in full mode without the frames), the
     `mesh` (R, C, 2) it was rendered with (the output positions of `Corrector.grid`'s vertices,
@@ -92,7 +116,10 @@ class Corrected(NamedTuple):
 class CorrectorStats:
     """The video so far: frames pushed and emitted, mesh solves, CG iterations (None where the
     solver does not report them), the largest estimated vertex error, whether every solve met
-    its tolerance, and the solves compiled for it."""
+    its tolerance, the solves compiled for it, and the seconds spent in each stage (`seconds`:
+    "perception" and within it "face detection", "face tracking", "segmentation" and "lines";
+    "frame data", "solve", "render"; and with `Corrector.run` "decode" and "frames again", the
+    time its threads spent drawing the frames from the caller's iterables)."""
 
     frames_in: int = 0
     frames_out: int = 0
@@ -101,6 +128,7 @@ class CorrectorStats:
     max_error_px: float = 0.0
     converged: bool = True
     compiles: int = 0
+    seconds: dict[str, float] = field(default_factory=dict)
 
 
 class Observer:
@@ -281,9 +309,11 @@ class Corrector:
         self.grid: Float[np.ndarray, "R C 2"] | None = None
         self.size: tuple[int, int] | None = None
         self.stats = CorrectorStats()
+        self._clock = StageClock()
         self._solver = self._global = None
         self._fir = B.FIRMeshFilter(self.fir_taps) if self.fir_taps is not None else None
         self._pending: dict[int, FrameInfo] = {}
+        self._prepared = 0  # frames through the perception stage
         self._finished = False
         self._solver_mode = None if self.method in B.GLOBAL_METHODS else self.mode
         if self._perception is not None:
@@ -299,49 +329,8 @@ class Corrector:
         """
         if self._finished:
             raise RuntimeError("push() after finish(): call reset() to start a new video")
-        index = self.stats.frames_in
-        frame = check_frame(frame, index, self.size)
-        focal = check_focal(focal, f" (frame {index})")
-        if self.size is None:
-            self._start(*frame.shape[:2])
-            for ob in self.observers:
-                ob.started(self)
-        H, W = self.size
-        where = f" in frame {index}"
-        if faces is not None:
-            faces = validate_boxes(faces, H, W, where=where)
-        if mask is not None:
-            mask = check_mask(mask, H, W, name=f"mask of frame {index}")
-        if lines is not None:
-            lines = check_lines(lines, where=where)
-        if self._global is None:
-            faces, mask, lines = self._perceive(frame, faces, mask, lines)
-        else:
-            faces = faces or []
-            lines = np.zeros((0, 4)) if lines is None else lines
-        info = FrameInfo(index, focal, faces, lines, meta=meta)
-        self.stats.frames_in += 1
-        for ob in self.observers:
-            ob.pushed(index, frame, info, mask)
-        if self._global is not None:
-            out = self._global(frame, focal)
-            mesh = self._global.mesh(focal, *self.grid.shape[:2])
-            info.source = frame
-            return [self._emit(Corrected(index, out, mesh, info))]
-        keep = self._solver_mode != "full" or self.keep_frames
-        if keep:
-            info.source = frame
-        self._pending[index] = info
-        if self._solver_mode == "full":
-            fd = compact_frame(self.cfg, focal, faces, mask, lines)
-            info.lines = fd.lines  # the record's float32 copy: a long video keeps one, not two
-        else:
-            fd = frame_data(self.cfg, focal, faces, mask, lines)
-        if index == 0 and self.precompile and (self._solver_mode != "full" or self.n_frames):
-            example = fd if self._solver_mode != "full" else frame_data(
-                self.cfg, focal, faces, mask, lines)
-            self._solver.precompile(example, background=True)
-        return self._out(self._solver.push(fd))
+        p = self._prepare(FrameInput(frame, focal, faces, mask, lines, meta))
+        return self._deliver(p, self._step(p))
 
     def finish(self, frames_again: Iterable | None = None) -> Iterator[Corrected]:
         """Yield the frames still held, in order (full mode: all of them, block by block).
@@ -354,16 +343,165 @@ class Corrector:
         if self._finished:
             return
         self._finished = True
+        self._finishing(frames_again)
+        again = iter(frames_again) if frames_again is not None else None
+        rest = self._solver.finish() if self._solver is not None else iter(())
+        yield from self._drain(rest, again)
+
+    def run(self, frames: Iterable, *, frames_again: Iterable | None = None,
+            staged: bool = True, depth: int = 4) -> Iterator[Corrected]:
+        """Correct a whole video: every frame pushed, then `finish()`; yields the corrected
+        frames in order, exactly as that loop would.
+
+        Args:
+            frames: `FrameInput`s, or `(frame, focal)` pairs.
+            frames_again: as for `finish` (full mode with `keep_frames=False`).
+            staged: run the stages in threads, up to `depth` frames apart: one draws the frames
+                from `frames` (a decoder, when the iterable decodes), one perceives them and
+                makes their energy data, one solves; rendering and the observers run on the
+                caller's thread (`jaxwarp._stages`). In full mode the frames given again are
+                drawn in a thread too, and the solve runs ahead of the rendering by up to a
+                block. False: the same loop on one thread.
+            depth: the frames each queue between two threads holds.
+
+        An error in any stage is raised here, once, after the frames before it; the threads
+        stop. No frames at all is a ValueError. Close the generator (a `with contextlib.closing(...)` block) when leaving it
+        early, to stop them at once. After an error, `reset()` before the next video.
+        """
+        if self._finished:
+            raise RuntimeError("run() after finish(): call reset() to start a new video")
+        items = (x if isinstance(x, FrameInput) else FrameInput(*x) for x in frames)
+        clock = self._clock
+        if not staged:
+            for x in _timed(items, clock, "decode"):
+                p = self._prepare(x)
+                yield from self._deliver(p, self._step(p))
+            if self.stats.frames_in == 0:
+                raise ValueError("no frames to correct")
+            yield from self.finish(None if frames_again is None else
+                                   _timed(frames_again, clock, "frames again"))
+            return
+        decoded = ahead(items, depth=depth, name="jaxwarp-decode", clock=clock, stage="decode")
+        prepared = ahead(decoded, self._prepare, depth=depth, name="jaxwarp-perceive")
+        stepped = ahead(prepared, lambda p: (p, self._step(p)), depth=depth,
+                        name="jaxwarp-solve")
+        try:
+            for p, emitted in stepped:
+                yield from self._deliver(p, emitted)
+        finally:
+            stepped.close()
+        if self.stats.frames_in == 0:
+            raise ValueError("no frames to correct")
+        self._finished = True
+        self._finishing(frames_again)
+        again = rest = None
+        try:
+            if frames_again is not None:
+                again = ahead(frames_again, depth=depth, name="jaxwarp-decode-again",
+                              clock=clock, stage="frames again")
+            if self._solver is not None:
+                block = 2 * self._solver.block_shape() if self.needs_solve_first else depth
+                rest = ahead(self._solver.finish(), depth=max(depth, block),
+                             name="jaxwarp-solve", clock=clock, stage="solve")
+            yield from self._drain(rest if rest is not None else iter(()), again, timed=False)
+        finally:
+            for it in (rest, again):
+                if it is not None:
+                    it.close()
+
+    # -- the stages ----------------------------------------------------------------------------
+    def _prepare(self, item: FrameInput) -> _Prepared:
+        """Perception and frame data: checks the frame, perceives what was not given and
+        reduces it to the mesh (the stage that runs ahead of the solve)."""
+        index = self._prepared
+        frame = check_frame(item.frame, index, self.size)
+        focal = check_focal(item.focal, f" (frame {index})")
+        if self.size is None:
+            self._start(*frame.shape[:2])
+        H, W = self.size
+        where = f" in frame {index}"
+        faces, mask, lines = item.faces, item.mask, item.lines
+        if faces is not None:
+            faces = validate_boxes(faces, H, W, where=where)
+        if mask is not None:
+            mask = check_mask(mask, H, W, name=f"mask of frame {index}")
+        if lines is not None:
+            lines = check_lines(lines, where=where)
+        fd = None
+        if self._global is None:
+            t = time.perf_counter()
+            faces, mask, lines = self._perceive(frame, faces, mask, lines)
+            t1 = time.perf_counter()
+            info = FrameInfo(index, focal, faces, lines, meta=item.meta)
+            if self._solver_mode == "full":
+                fd = compact_frame(self.cfg, focal, faces, mask, lines)
+                info.lines = fd.lines  # the record's float32 copy: a long video keeps one
+            else:
+                fd = frame_data(self.cfg, focal, faces, mask, lines)
+            self._clock.add("perception", t1 - t)
+            self._clock.add("frame data", time.perf_counter() - t1)
+            if self._solver_mode != "full" or self.keep_frames:
+                info.source = frame
+            if index == 0 and self.precompile and (self._solver_mode != "full"
+                                                   or self.n_frames):
+                example = fd if self._solver_mode != "full" else frame_data(
+                    self.cfg, focal, faces, mask, lines)
+                self._solver.precompile(example, background=True)
+        else:
+            faces = faces or []
+            lines = np.zeros((0, 4)) if lines is None else lines
+            info = FrameInfo(index, focal, faces, lines, meta=item.meta, source=frame)
+        self._prepared += 1
+        return _Prepared(frame, info, mask, fd)
+
+    def _step(self, p: _Prepared) -> list:
+        """The solve stage: the frame into the solver; what it emits."""
+        self.stats.frames_in += 1
+        if self._global is not None:
+            return []
+        self._pending[p.info.index] = p.info
+        t = time.perf_counter()
+        out = self._solver.push(p.fd)
+        if out:
+            self._clock.add("solve", time.perf_counter() - t)
+        return out
+
+    def _deliver(self, p: _Prepared, emitted: list) -> list[Corrected]:
+        """On the caller's thread: the observers see the frame, the emitted frames are
+        rendered (a global projection warps this frame)."""
+        index = p.info.index
+        if index == 0:
+            for ob in self.observers:
+                ob.started(self)
+        for ob in self.observers:
+            ob.pushed(index, p.frame, p.info, p.mask)
+        if self._global is None:
+            return self._out(emitted)
+        t = time.perf_counter()
+        out = self._global(p.frame, p.info.focal)
+        mesh = self._global.mesh(p.info.focal, *self.grid.shape[:2])
+        self._clock.add("render", time.perf_counter() - t)
+        return [self._emit(Corrected(index, out, mesh, p.info))]
+
+    def _finishing(self, frames_again) -> None:
         if frames_again is not None and not self.needs_frames_again:
             raise ValueError("frames_again is for full mode with keep_frames=False: this "
                              "Corrector holds the frames itself")
         for ob in self.observers:
             ob.finishing(self)
-        again = iter(frames_again) if frames_again is not None else None
-        if self._solver is not None:
-            for e in self._solver.finish():
-                for rec in self._out([e], again):
-                    yield rec
+
+    def _drain(self, rest: Iterator, again: Iterator | None, *,
+               timed: bool = True) -> Iterator[Corrected]:
+        """What the solver still emits (`rest`, whose solves count as "solve" when `timed`),
+        rendered; then the end-of-video checks."""
+        while True:
+            t = time.perf_counter()
+            e = next(rest, None)
+            if e is None:
+                break
+            if timed:
+                self._clock.add("solve", time.perf_counter() - t)
+            yield from self._out([e], again)
         if self._fir is not None:
             for index, mesh in self._fir.finish():
                 yield self._render(index, mesh, again)
@@ -409,6 +547,8 @@ class Corrector:
             p = self._perception = Perception(box_scale=self.cfg.face_expand)
         if faces is None and mask is None and lines is None:
             obs = p.process(frame)
+            for k, v in p.timings.items():
+                self._clock.add(k.replace("_", " "), v / 1e3)
             H, W = self.size
             return (validate_boxes(obs.faces, H, W), np.asarray(obs.mask, bool),
                     check_lines(obs.lines))
@@ -453,7 +593,9 @@ class Corrector:
             if isinstance(got, tuple):
                 got, info.meta = got
             frame = info.source = check_frame(got, index, self.size)
+        t = time.perf_counter()
         out = None if frame is None else self._renderer.render(frame, mesh)
+        self._clock.add("render", time.perf_counter() - t)
         return self._emit(Corrected(index, out, mesh, info))
 
     def _emit(self, rec: Corrected) -> Corrected:
@@ -464,6 +606,7 @@ class Corrector:
 
     def _summarise(self) -> None:
         s = self.stats
+        s.seconds = self._clock.snapshot()
         if self._solver is not None:
             st = self._solver.stats
             s.solves, s.iterations = st.solves, st.iterations
@@ -473,6 +616,19 @@ class Corrector:
                     f"jaxwarp: the mesh solve did not reach its tolerance (estimated vertex "
                     f"error {s.max_error_px:.3g} px); raise max_iters or check the input",
                     RuntimeWarning, stacklevel=3)
+
+
+def _timed(items: Iterable, clock: StageClock, stage: str) -> Iterator:
+    """`items`, with the time spent drawing each one added to `clock` under `stage`."""
+    it = iter(items)
+    while True:
+        t = time.perf_counter()
+        try:
+            x = next(it)
+        except StopIteration:
+            return
+        clock.add(stage, time.perf_counter() - t)
+        yield x
 
 
 def similarity_arrays(infos: Sequence[FrameInfo], n: int) -> dict[int, np.ndarray]:

@@ -8,12 +8,14 @@ decoded again, rendered and written as it is solved, so memory stays flat in the
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import warnings
 
 from .. import video as V
-from ..pipeline import Corrector, Observer, Progress
+from .._stages import Behind
+from ..pipeline import Corrector, FrameInput, Observer, Progress
 from ..projection import fov_from_focal
 from ..solve import check_stride
 from ._common import CLIError, say
@@ -125,8 +127,10 @@ def cmd_correct(args) -> int:
     return 0
 
 
-def _run(corrector, src, sink, und, focal_at, inp: str) -> None:
-    """Every frame through the corrector; full mode: the frames again for the second pass."""
+def _run(corrector, src, sink, und, focal_at, inp: str, *, staged: bool = True) -> None:
+    """Every frame through the corrector (`Corrector.run`: decoding, perception, the solve and
+    rendering each in a thread of its own with `staged`), and each corrected frame to the
+    sink, encoded in a thread too; full mode: the frames again for the second pass."""
     originals = sink.wants_originals
 
     def decoded():
@@ -135,20 +139,34 @@ def _run(corrector, src, sink, und, focal_at, inp: str) -> None:
             yield i, (und(img) if und is not None else img), Meta(pts, img if originals else None)
 
     full = corrector.needs_frames_again
-    for i, frame, meta in decoded():
-        if full:
-            meta = Meta(meta.pts, None)  # the first pass keeps nothing big
-        for rec in corrector.push(frame, focal_at(i), meta=meta):
-            sink.write(rec)
-    if corrector.stats.frames_in == 0:
-        raise CLIError(f"{inp} has no decodable frames")
+
+    def inputs():
+        for i, frame, meta in decoded():
+            if full:
+                meta = Meta(meta.pts, None)  # the first pass keeps nothing big
+            yield FrameInput(frame, focal_at(i), meta=meta)
+
     again = ((frame, meta) for _, frame, meta in decoded()) if full else None
+    writer = Behind(sink.write, name="jaxwarp-encode") if staged else None
+    write = writer.put if staged else sink.write
     try:
-        for rec in corrector.finish(frames_again=again):
-            check()
-            sink.write(rec)
-    except ValueError as exc:  # the second pass decoded another number of frames
+        with contextlib.closing(corrector.run(inputs(), frames_again=again,
+                                              staged=staged)) as records:
+            for rec in records:
+                check()
+                write(rec)
+        if writer is not None:
+            writer.close()
+    except ValueError as exc:  # no frames, or the second pass decoded another number of them
+        if writer is not None:
+            writer.abort()
+        if corrector.stats.frames_in == 0:
+            raise CLIError(f"{inp} has no decodable frames") from exc
         raise CLIError(f"{inp}: {exc}") from exc
+    except BaseException:
+        if writer is not None:
+            writer.abort()  # nothing writes to the partial file while it is removed
+        raise
 
 
 def _correct_photo(args) -> int:

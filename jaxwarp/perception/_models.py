@@ -6,7 +6,8 @@ import os
 import threading
 from pathlib import Path
 
-__all__ = ["MODELS_DIR", "MODELS", "ModelFileError", "model_path", "session", "num_threads"]
+__all__ = ["MODELS_DIR", "MODELS", "ModelFileError", "model_path", "session", "num_threads",
+           "set_num_threads"]
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 
@@ -33,12 +34,22 @@ def _rebuild_hint(name: str) -> str:
     )
 
 
+_CAP: list[int] = []
+
+
+def set_num_threads(n: int | None) -> None:
+    """Cap the threads of the sessions made from now on at `n` (None: no cap), e.g. so that
+    perception running beside the solve does not ask for every core."""
+    _CAP[:] = [] if n is None else [max(1, int(n))]
+
+
 def num_threads() -> int:
-    """Threads for onnxruntime: the cores this process may run on."""
+    """Threads for onnxruntime: the cores this process may run on (at most `set_num_threads`)."""
     try:
-        return max(1, len(os.sched_getaffinity(0)))
+        cores = max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
+        cores = max(1, os.cpu_count() or 1)
+    return min([cores] + _CAP)
 
 
 def model_path(name: str, models_dir: str | os.PathLike | None = None) -> Path:
