@@ -35,7 +35,7 @@ from . import baselines as B
 from ._checks import (check_focal, check_frame, check_lines, check_mask, check_overrides,
                       check_strength, check_window)
 from ._config import Config, make_config
-from ._stages import StageClock, ahead
+from ._stages import StageClock, ahead, limit_threads
 from .energy import compact_frame, frame_data, validate_boxes
 from .projection import uniform_grid
 from .solve import MODES, MeshSolver, check_stride
@@ -349,7 +349,8 @@ class Corrector:
         yield from self._drain(rest, again)
 
     def run(self, frames: Iterable, *, frames_again: Iterable | None = None,
-            staged: bool = True, depth: int = 4) -> Iterator[Corrected]:
+            staged: bool = True, depth: int = 4, threads: int | None = None
+            ) -> Iterator[Corrected]:
         """Correct a whole video: every frame pushed, then `finish()`; yields the corrected
         frames in order, exactly as that loop would.
 
@@ -363,6 +364,9 @@ class Corrector:
                 drawn in a thread too, and the solve runs ahead of the rendering by up to a
                 block. False: the same loop on one thread.
             depth: the frames each queue between two threads holds.
+            threads: cap OpenCV's and onnxruntime's thread pools at this many threads, for the
+                whole process (`jaxwarp._stages.limit_threads`; None leaves them as they are),
+                so that perception beside the solve does not ask for every core.
 
         An error in any stage is raised here, once, after the frames before it; the threads
         stop. No frames at all is a ValueError. Close the generator (a `with contextlib.closing(...)` block) when leaving it
@@ -372,6 +376,8 @@ class Corrector:
             raise RuntimeError("run() after finish(): call reset() to start a new video")
         items = (x if isinstance(x, FrameInput) else FrameInput(*x) for x in frames)
         clock = self._clock
+        if threads is not None:
+            limit_threads(threads)
         if not staged:
             for x in _timed(items, clock, "decode"):
                 p = self._prepare(x)

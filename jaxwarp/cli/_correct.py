@@ -4,6 +4,8 @@ Videos are streamed. `--mode window`, `sequential` and `per_frame` make one pass
 past + lookahead frames. `--mode full` makes two: the first decodes and perceives, keeping a
 compact record per frame; then the joint solve runs block by block, and each block's frames are
 decoded again, rendered and written as it is solved, so memory stays flat in the video's length.
+The stages run in parallel (`Corrector.run`): decoding, perception, the solve and encoding each
+in a thread of its own, rendering on the main one; `--timings` says what each stage took.
 """
 
 from __future__ import annotations
@@ -11,10 +13,12 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import sys
+import time
 import warnings
 
 from .. import video as V
-from .._stages import Behind
+from .._stages import Behind, StageClock
 from ..pipeline import Corrector, FrameInput, Observer, Progress
 from ..projection import fov_from_focal
 from ..solve import check_stride
@@ -24,7 +28,7 @@ from ._io import Meta, Sink, check_paths, open_source
 from ._signals import Checkpoints, check
 from ._undistort import make_undistorter
 
-__all__ = ["cmd_correct", "make_corrector", "check_options", "debug_every"]
+__all__ = ["cmd_correct", "make_corrector", "check_options", "debug_every", "timings_line"]
 
 
 def debug_every(n_frames: int | None, every: int | None) -> int:
@@ -101,10 +105,11 @@ def cmd_correct(args) -> int:
     corrector = make_corrector(args, observers=observers, keep_frames=False,
                                n_frames=src.n or None)
     sink = Sink(out, src, args)
+    t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():  # said once below, in the command line's words
             warnings.filterwarnings("ignore", "jaxwarp: the mesh solve", RuntimeWarning)
-            _run(corrector, src, sink, und, focal_at, inp)
+            encode_s = _run(corrector, src, sink, und, focal_at, inp)
         sink.close()
     except BaseException:
         sink.abort()
@@ -124,13 +129,40 @@ def cmd_correct(args) -> int:
               + (f" and {sink.sbs_path}" if sink.sbs else ""))
     if debug is not None:
         say(args, f"debug files in {args.debug}")
+    if args.timings:
+        print("jaxwarp: " + timings_line({**st.seconds, "encode": encode_s}, st.frames_out,
+                                         time.perf_counter() - t0), file=sys.stderr)
     return 0
 
 
-def _run(corrector, src, sink, und, focal_at, inp: str, *, staged: bool = True) -> None:
-    """Every frame through the corrector (`Corrector.run`: decoding, perception, the solve and
-    rendering each in a thread of its own with `staged`), and each corrected frame to the
-    sink, encoded in a thread too; full mode: the frames again for the second pass."""
+_ORDER = ("decode", "perception", "frame data", "solve", "frames again", "render", "encode")
+_PERCEPTION = ("face detection", "face tracking", "segmentation", "lines")
+
+
+def timings_line(seconds: dict, frames: int, wall_s: float) -> str:
+    """One line: each stage's ms per frame (`seconds` per stage, as `CorrectorStats.seconds`
+    gives them) and the run's ms per frame and frames per second."""
+    n = max(frames, 1)
+    ms = {k: 1e3 * v / n for k, v in seconds.items()}
+    parts = []
+    for k in _ORDER:
+        if k not in ms:
+            continue
+        name = "decode again" if k == "frames again" else k
+        part = f"{name} {ms[k]:.1f}"
+        if k == "perception" and any(p in ms for p in _PERCEPTION):
+            part += " (" + ", ".join(f"{p} {ms[p]:.1f}" for p in _PERCEPTION if p in ms) + ")"
+        parts.append(part)
+    per = 1e3 * wall_s / n
+    return (f"stages, ms per frame: {', '.join(parts)}; {per:.1f} ms per frame in all "
+            f"({1e3 / per if per > 0 else 0:.1f} fps over {frames} frames)")
+
+
+def _run(corrector, src, sink, und, focal_at, inp: str, *, staged: bool = True) -> float:
+    """Every frame through the corrector (`Corrector.run`: with `staged`, decoding, perception
+    and the solve each in a thread of its own, rendering on this one) and each corrected frame
+    to the sink, encoded in a thread too; full mode: the frames again for the second pass.
+    Returns the seconds spent encoding."""
     originals = sink.wants_originals
 
     def decoded():
@@ -147,11 +179,20 @@ def _run(corrector, src, sink, und, focal_at, inp: str, *, staged: bool = True) 
             yield FrameInput(frame, focal_at(i), meta=meta)
 
     again = ((frame, meta) for _, frame, meta in decoded()) if full else None
-    writer = Behind(sink.write, name="jaxwarp-encode") if staged else None
-    write = writer.put if staged else sink.write
+    clock = StageClock()
+    writer = Behind(sink.write, name="jaxwarp-encode", clock=clock) if staged else None
+
+    def write(rec):
+        if writer is not None:
+            return writer.put(rec)
+        t = time.perf_counter()
+        sink.write(rec)
+        clock.add("encode", time.perf_counter() - t)
+
     try:
-        with contextlib.closing(corrector.run(inputs(), frames_again=again,
-                                              staged=staged)) as records:
+        with contextlib.closing(corrector.run(inputs(), frames_again=again, staged=staged,
+                                              threads=_perception_threads() if staged else None
+                                              )) as records:
             for rec in records:
                 check()
                 write(rec)
@@ -167,6 +208,17 @@ def _run(corrector, src, sink, und, focal_at, inp: str, *, staged: bool = True) 
         if writer is not None:
             writer.abort()  # nothing writes to the partial file while it is removed
         raise
+    return clock.seconds.get("encode", 0.0)
+
+
+def _perception_threads() -> int:
+    """The threads OpenCV and onnxruntime get beside the solve: half the cores (the solve's XLA
+    pool keeps all of them, as JAX starts it)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cores = os.cpu_count() or 1
+    return max(1, cores // 2)
 
 
 def _correct_photo(args) -> int:

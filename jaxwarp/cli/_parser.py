@@ -138,6 +138,8 @@ def _correct_parser(sub) -> None:
     o.add_argument("--x264-preset", default="medium", help="x264/x265 speed preset")
     o.add_argument("--no-audio", action="store_true", help="drop the audio")
     o.add_argument("-q", "--quiet", action="store_true", help="no progress bar or messages")
+    o.add_argument("--timings", action="store_true", help="at the end, print each stage's time "
+                   "per frame and the frames per second")
     c.set_defaults(command="correct")
 
 
