@@ -249,7 +249,7 @@ CHILD = r"""
 import json, os, resource, sys, time
 import jax, numpy as np
 from bench._problems import problem
-from jaxwarp.solve import StreamingSolver
+from jaxwarp.solve import MeshSolver
 from jaxwarp.solve._core import held_after, identity_start, lower_solve_block, solve_block
 from jaxwarp.solve import SlotAssigner, time_bucket
 from jaxwarp.energy import bucket, rows_bucket, stack_block
@@ -274,12 +274,12 @@ if mode == "full":
     jax.block_until_ready(c(block, y0, held_after(block, cfg)))
     solve_s = time.perf_counter() - t
 else:
-    st = StreamingSolver(cfg, mode="window", past=8, lookahead=8)
+    st = MeshSolver(cfg, mode="window", past=8, lookahead=8)
     times = []
     for fd in data:
         t = time.perf_counter(); out = st.push(fd); dt = time.perf_counter() - t
         times += [dt / max(len(out), 1)] * len(out)
-    t = time.perf_counter(); out = st.finish(); dt = time.perf_counter() - t
+    t = time.perf_counter(); out = list(st.finish()); dt = time.perf_counter() - t
     times += [dt / max(len(out), 1)] * len(out)
     compile_s = times[0] - float(np.median(times[1:]))
     solve_s = sum(times) - compile_s

@@ -22,15 +22,15 @@ _LAZY = {
     "CorrectorStats": ".pipeline", "Observer": ".pipeline", "Progress": ".pipeline",
     "FrameData": ".energy", "frame_data": ".energy", "CompactFrame": ".energy",
     "compact_frame": ".energy",
-    "solve_meshes": ".solve", "full_segments": ".solve", "Segment": ".solve",
-    "StreamingSolver": ".solve", "SolveResult": ".solve", "MODES": ".solve",
+    "solve_meshes": ".solve", "MeshSolver": ".solve", "Emitted": ".solve",
+    "SolveResult": ".solve", "MODES": ".solve",
 }
 
 __all__ = [
     "Corrector", "Corrected", "FrameInfo", "CorrectorStats", "Observer", "Progress",
     "correct_video", "correct_image", "CorrectionResult", "Config", "make_config", "PRESETS",
-    "FrameData", "frame_data", "CompactFrame", "compact_frame", "solve_meshes", "full_segments",
-    "Segment", "StreamingSolver", "SolveResult", "MODES",
+    "FrameData", "frame_data", "CompactFrame", "compact_frame", "solve_meshes", "MeshSolver",
+    "Emitted", "SolveResult", "MODES",
     "projection",
 ]
 

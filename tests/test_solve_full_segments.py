@@ -7,7 +7,7 @@ import pytest
 from jaxwarp import make_config
 from jaxwarp.energy import compact_frame, frame_data
 from jaxwarp.projection import focal_from_fov, uniform_grid
-from jaxwarp.solve import (BlockDriver, MeshSolver, SlotAssigner, full_segments, solve_meshes,
+from jaxwarp.solve import (BlockDriver, MeshSolver, SlotAssigner, solve_meshes,
                            time_bucket)
 from jaxwarp.solve._gaps import MAX_GAP
 
@@ -122,21 +122,24 @@ def test_compact_records_solve_like_frame_data(clip):
         assert np.abs(ea.mesh - eb.mesh).max() < 2e-3  # float32 records; tol_px 1e-3
 
 
-def test_full_segments_is_a_thin_wrapper(clip):
+def test_short_blocks_converge_to_the_joint_block(clip):
     fds = clip[0][:70]
-    segs = list(full_segments(CFG, fds, segment=16, margin=16))
-    assert [s.start for s in segs] == [0, 16, 32, 48, 64]
+    s = MeshSolver(CFG, "full", n_frames=len(fds), block=32)
+    for fd in fds:
+        s.push(fd)
+    got = list(s.finish())
+    assert [e.index for e in got] == list(range(70))
     res = solve_meshes(CFG, fds, mode="full")  # one block (70 <= 128 frames)
-    meshes = np.concatenate([s.meshes for s in segs])
+    meshes = np.stack([e.mesh for e in got])
     assert meshes.shape == res.meshes.shape
     assert np.abs(meshes - res.meshes).max() <= 0.01  # blocks of 32 converge to the joint block
-    assert [sl for s in segs for sl in s.slots] == res.slots
+    assert [dict(e.slots) for e in got] == res.slots
 
 
-def test_bad_segment_sizes():
-    with pytest.raises(ValueError, match="segment"):
-        next(full_segments(CFG, [frame_data(CFG, 500.0)], segment=0))
+def test_bad_block_sizes():
+    with pytest.raises(ValueError, match="block"):
+        MeshSolver(CFG, "full", block=1)
     with pytest.raises(ValueError, match="no frames"):
-        next(full_segments(CFG, []))
+        MeshSolver(CFG, "full").finish()
     with pytest.raises(ValueError, match="overlap"):
         MeshSolver(CFG, "full", window=64, overlap=64)

@@ -7,7 +7,7 @@ import pytest
 from jaxwarp import make_config
 from jaxwarp.energy import frame_data
 from jaxwarp.projection import uniform_grid
-from jaxwarp.solve import MODES, StreamingSolver, solve_meshes, time_bucket
+from jaxwarp.solve import MODES, MeshSolver, collect, solve_meshes, time_bucket
 
 # the solver tests' common clip: 160 x 120 px, 7 x 9 mesh (20 px cells), f = 70 px (about 110
 # degrees diagonal). Compiled block lengths used: 8 (full / per-frame on 6 frames), 3 (window
@@ -93,9 +93,9 @@ def test_similarity_is_the_papers_for_the_solved_mesh():
 
 
 def _stream(mode, past, lookahead, frames):
-    st = StreamingSolver(CFG, mode=mode, past=past, lookahead=lookahead, keep_meshes=True)
-    per_push = [[i for i, _ in st.push(fd)] for fd in frames]
-    last = st.finish()
+    st = MeshSolver(CFG, mode=mode, past=past, lookahead=lookahead)
+    per_push = [[e.index for e in st.push(fd)] for fd in frames]
+    last = list(st.finish())
     return st, per_push, last
 
 
@@ -108,22 +108,20 @@ def test_streaming_emits_every_frame_once_in_order(mode, past, lookahead):
     assert st.lookahead == delay
     # after frame i arrives, frame i - delay comes out; finish() emits the last `delay` frames
     assert per_push == [[i - delay] if i >= delay else [] for i in range(N)]
-    assert [i for i, _ in last] == list(range(N - delay, N))
-    emitted = [i for p in per_push for i in p] + [i for i, _ in last]
+    assert [e.index for e in last] == list(range(N - delay, N))
+    emitted = [i for p in per_push for i in p] + [e.index for e in last]
     assert emitted == list(range(N))
-    for _, mesh in last:
-        assert mesh.shape == (7, 9, 2)
+    for e in last:
+        assert e.mesh.shape == (7, 9, 2)
 
 
 def test_streaming_matches_solve_meshes():
     frames = _clip(COMING_AND_GOING)
-    st = StreamingSolver(CFG, mode="window", past=1, lookahead=1)
-    out = dict(pair for fd in frames for pair in st.push(fd))
-    out.update(st.finish())
+    st = MeshSolver(CFG, mode="window", past=1, lookahead=1)
+    out = {e.index: e.mesh for fd in frames for e in st.push(fd)}
+    out.update((e.index, e.mesh) for e in st.finish())
     res = solve_meshes(CFG, frames, mode="window", past=1, lookahead=1)
     np.testing.assert_array_equal(np.stack([out[i] for i in range(N)]), res.meshes)
-    with pytest.raises(RuntimeError):
-        st.result(frames)  # keep_meshes=False keeps nothing
 
 
 def test_per_frame_ignores_temporal_links_full_spreads_them():
@@ -158,11 +156,9 @@ def test_crossing_lines_per_frame_mode(streaming):
     frames = _clip(COMING_AND_GOING, lines=CROSSING)
     assert frames[0].pieces_per_quad == 2
     if streaming:
-        st = StreamingSolver(CFG, mode="per_frame", keep_meshes=True)
-        for fd in frames:
-            st.push(fd)
-        st.finish()
-        meshes = st.result(frames).meshes
+        st = MeshSolver(CFG, mode="per_frame")
+        emitted = [e for fd in frames for e in st.push(fd)]
+        meshes = collect(emitted + list(st.finish()), st.grid).meshes
     else:
         meshes = solve_meshes(CFG, frames, mode="per_frame").meshes
     # per-frame mode has no line term (Shih et al.): the lines change nothing
@@ -175,7 +171,7 @@ def test_bad_mode_and_empty_clip():
         solve_meshes(CFG, _clip([[]]), mode="volume")
     with pytest.raises(ValueError, match="no frames"):
         solve_meshes(CFG, [], mode="full")
-    with pytest.raises(ValueError, match="streaming mode"):
-        StreamingSolver(CFG, mode="full")
-    with pytest.raises(ValueError, match=">= 0"):
-        StreamingSolver(CFG, mode="window", past=-1)
+    with pytest.raises(ValueError, match="mode"):
+        MeshSolver(CFG, mode="volume")
+    with pytest.raises(ValueError, match="past"):
+        MeshSolver(CFG, mode="window", past=-1)

@@ -1,14 +1,14 @@
-"""A StreamingSolver without keep_meshes holds a bounded state: nothing grows with the stream.
+"""A streaming MeshSolver holds a bounded state: nothing grows with the stream.
 
 A camera pipeline runs the solver for hours; every per-frame container it keeps must stay about
-past + lookahead + 1 frames long. With keep_meshes=True it keeps every frame, for result().
+past + lookahead + 1 frames long.
 """
 
 import pytest
 
 from jaxwarp import make_config
 from jaxwarp.energy import frame_data
-from jaxwarp.solve import StreamingSolver
+from jaxwarp.solve import MeshSolver
 
 H, W, FOCAL = 120, 160, 70.0
 CFG = make_config("default", height=H, width=W, rows=7, cols=9)
@@ -27,9 +27,8 @@ def _sizes(st):
     """Every list and dict on the solver and the objects it holds (the MeshSolver, its frame
     store, slot assigner, schedule and block driver)."""
     out = {}
-    objs = {"st": st, "solver": st.solver, "store": st.solver._store,
-            "assigner": st.solver._store.assigner, "schedule": st.solver._schedule,
-            "driver": st.solver._driver}
+    objs = {"solver": st, "store": st._store, "assigner": st._store.assigner,
+            "schedule": st._schedule, "driver": st._driver}
     for name, obj in objs.items():
         out.update({f"{name}.{k}": len(v) for k, v in vars(obj).items()
                     if isinstance(v, (list, dict))})
@@ -38,24 +37,13 @@ def _sizes(st):
 
 @pytest.mark.parametrize("mode, past, lookahead", [("window", 2, 2), ("sequential", 0, 3)])
 def test_state_stays_bounded(mode, past, lookahead):
-    st = StreamingSolver(CFG, mode=mode, past=past, lookahead=lookahead)
+    st = MeshSolver(CFG, mode=mode, past=past, lookahead=lookahead)
     bound = past + lookahead + 2
     emitted = []
     for t in range(N):
-        emitted += [i for i, _ in st.push(_frame(t))]
+        emitted += [e.index for e in st.push(_frame(t))]
         grown = {k: n for k, n in _sizes(st).items() if n > bound}
         assert not grown, f"after {t + 1} frames these grew past {bound}: {grown}"
-    emitted += [i for i, _ in st.finish()]
+    emitted += [e.index for e in st.finish()]
     assert emitted == list(range(N))
-    assert st.converged and 0.0 <= st.max_error_px < 0.01
-
-
-def test_keep_meshes_keeps_every_frame():
-    st = StreamingSolver(CFG, mode="window", past=2, lookahead=2, keep_meshes=True)
-    frames = [_frame(t) for t in range(N)]
-    for fd in frames:
-        st.push(fd)
-    st.finish()
-    res = st.result(frames)
-    assert res.meshes.shape == (N, 7, 9, 2) and len(res.error_px) == N
-    assert max(res.error_px) == st.max_error_px
+    assert st.stats.converged and 0.0 <= st.stats.max_error_px < 0.01

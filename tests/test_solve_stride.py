@@ -6,7 +6,7 @@ import pytest
 
 from jaxwarp import make_config
 from jaxwarp.energy import frame_data
-from jaxwarp.solve import StreamingSolver, solve_meshes
+from jaxwarp.solve import MeshSolver, collect, solve_meshes
 
 H, W, FOCAL = 120, 160, 70.0
 CFG = make_config("default", height=H, width=W, rows=7, cols=9)
@@ -20,21 +20,24 @@ def _clip():
             for t in range(N)]
 
 
-def _stream(stride, lookahead=2, mode="sequential", counter=None):
-    st = StreamingSolver(CFG, mode=mode, past=1, lookahead=lookahead, keep_meshes=True,
-                         stride=stride)
-    per_push = [[i for i, _ in st.push(fd)] for fd in _clip()]
-    last = [i for i, _ in st.finish()]
-    return st, per_push, last
+def _stream(stride, lookahead=2, mode="sequential"):
+    st = MeshSolver(CFG, mode=mode, past=1, lookahead=lookahead, stride=stride)
+    emitted, per_push = [], []
+    for fd in _clip():
+        out = st.push(fd)
+        emitted += out
+        per_push.append([e.index for e in out])
+    rest = list(st.finish())
+    return st, per_push, [e.index for e in rest], emitted + rest
 
 
 def test_stride_emits_runs_without_extra_delay():
-    st, per_push, last = _stream(stride=3, lookahead=2)
+    st, per_push, last, emitted = _stream(stride=3, lookahead=2)
     # frame n + 2 arriving releases n, n + 1, n + 2 together: frame 2 arrives -> 0, 1, 2
     assert per_push == [[], [], [0, 1, 2], [], [], [3, 4, 5], [], [], [6, 7, 8]]
     assert last == []
-    assert st.solver.stats.solves == 3  # one solve per three frames
-    assert len(st.emitted) == N and st.result(_clip()).meshes.shape == (N, 7, 9, 2)
+    assert st.stats.solves == 3  # one solve per three frames
+    assert len(emitted) == N and collect(emitted, st.grid).meshes.shape == (N, 7, 9, 2)
 
 
 def test_stride_one_is_the_plain_stream():
@@ -56,7 +59,7 @@ def test_stride_first_frame_of_each_run_is_unchanged_and_the_rest_close():
 
 
 def test_window_mode_takes_a_stride_too():
-    st, per_push, last = _stream(stride=2, lookahead=1, mode="window")
+    st, per_push, last, _ = _stream(stride=2, lookahead=1, mode="window")
     emitted = [i for p in per_push for i in p] + last
     assert emitted == list(range(N))
     assert per_push[1] == [0, 1] and per_push[2] == []
@@ -65,4 +68,4 @@ def test_window_mode_takes_a_stride_too():
 @pytest.mark.parametrize("stride", [0, 4])
 def test_stride_out_of_range_is_an_error(stride):
     with pytest.raises(ValueError, match="stride"):
-        StreamingSolver(CFG, mode="sequential", lookahead=2, stride=stride)
+        MeshSolver(CFG, mode="sequential", lookahead=2, stride=stride)

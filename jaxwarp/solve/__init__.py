@@ -2,8 +2,7 @@
 schedules of blocks over it.
 
 `MeshSolver` is the streaming object every mode runs through (`push` frames, `finish`, each
-frame comes out as an `Emitted`); `solve_meshes` is a loop over it. `StreamingSolver` and
-`full_segments` are thin wrappers over `MeshSolver`, kept for the previous API's callers.
+frame comes out as an `Emitted`); `solve_meshes` is a loop over it.
 """
 
 from ._cache import cache_dir, enable_compilation_cache
@@ -20,16 +19,7 @@ from ._core import (
 from ._driver import BlockDriver, BlockResult, Held, SlotAssigner, time_bucket
 from ._fold import FOLD_MARGIN, corner_jacobians, unfold
 from ._gaps import FaceRow, face_row, fill_frame
-from ._modes import (
-    FULL_MARGIN,
-    FULL_SEGMENT,
-    Segment,
-    SolveResult,
-    StreamingSolver,
-    collect,
-    full_segments,
-    solve_meshes,
-)
+from ._modes import SolveResult, collect, solve_meshes
 from ._normal import (
     FaceGeometry,
     Preconditioner,
