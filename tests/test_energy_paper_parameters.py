@@ -3,7 +3,7 @@
 Ours writes each face's similarity about the face centre (S (u - u_bar) + u_bar + t); the paper
 prints S u + t about the image origin. bench/solve.py times LSMR in both, so the change of variables
 must be exact: the same similarity targets, the same minimum, and the (a, b, t_paper) that
-`solve_meshes` reports (`_paper_similarity`) equal to the paper's variables at that minimum.
+`solve_meshes` reports (`paper_similarity`) equal to the paper's variables at that minimum.
 """
 
 import jax
@@ -15,7 +15,7 @@ from jaxwarp import make_config
 from jaxwarp.energy import frame_data, rows_bucket, similarity_target, stack_block
 from jaxwarp.testing import assemble, paper_parameters, unflatten
 from jaxwarp.solve import SlotAssigner
-from jaxwarp.solve._modes import _paper_similarity
+from jaxwarp.solve import paper_similarity
 
 H, W, FOCAL = 120, 160, 70.0
 CFG = make_config("default", height=H, width=W, rows=7, cols=9)
@@ -76,5 +76,5 @@ def test_same_energy_and_same_minimum():
     cen = np.asarray(block.fcen)
     for t in range(th_ours.shape[0]):
         for k in range(th_ours.shape[1]):
-            np.testing.assert_allclose(_paper_similarity(th_ours[t, k], cen[t, k]),
+            np.testing.assert_allclose(paper_similarity(th_ours[t, k], cen[t, k]),
                                        th_paper[t, k], rtol=0, atol=1e-6)
