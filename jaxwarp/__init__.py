@@ -23,15 +23,15 @@ _LAZY = {
     "FrameInput": ".pipeline",
     "FrameData": ".energy", "frame_data": ".energy", "CompactFrame": ".energy",
     "compact_frame": ".energy",
-    "solve_meshes": ".solve", "full_segments": ".solve", "Segment": ".solve",
-    "StreamingSolver": ".solve", "SolveResult": ".solve", "MODES": ".solve",
+    "solve_meshes": ".solve", "MeshSolver": ".solve", "Emitted": ".solve",
+    "SolveResult": ".solve", "MODES": ".solve",
 }
 
 __all__ = [
-    "Corrector", "Corrected", "FrameInput", "FrameInfo", "CorrectorStats", "Observer",
-    "Progress", "correct_video", "correct_image", "CorrectionResult", "Config", "make_config", "PRESETS",
-    "FrameData", "frame_data", "CompactFrame", "compact_frame", "solve_meshes", "full_segments",
-    "Segment", "StreamingSolver", "SolveResult", "MODES",
+    "Corrector", "Corrected", "FrameInput", "FrameInfo", "CorrectorStats", "Observer", "Progress",
+    "correct_video", "correct_image", "CorrectionResult", "Config", "make_config", "PRESETS",
+    "FrameData", "frame_data", "CompactFrame", "compact_frame", "solve_meshes", "MeshSolver",
+    "Emitted", "SolveResult", "MODES",
     "projection",
 ]
 
