@@ -61,7 +61,11 @@ def _fmt(summary: dict) -> str:
             f"{summary['wobble']:.3f}, border {summary['border']:.3f}")
 
 
-def search(scenes, start: dict, params: list[str], rounds: int, log) -> tuple[dict, dict]:
+def search(scenes, start: dict, params: list[str], rounds: int, log,
+           budget: float = math.inf) -> tuple[dict, dict]:
+    """The coordinate search; it stops after `rounds` rounds or once `budget` seconds are spent
+    (the trial under way finishes)."""
+    t_start = time.perf_counter()
     best = dict(start)
     best_sum = evaluate(scenes, best, log)
     best_obj = objective(best_sum)
@@ -69,6 +73,9 @@ def search(scenes, start: dict, params: list[str], rounds: int, log) -> tuple[di
     steps = {p: (2.0 if p in LOG_FIELDS else LINEAR_STEP) for p in params}
     for rnd in range(rounds):
         for p in params:
+            if time.perf_counter() - t_start > budget:
+                log(f"budget of {budget:.0f} s spent: stopping in round {rnd} before {p}")
+                return best, best_sum
             improved = False
             for direction in (+1, -1):
                 trial = dict(best)
@@ -102,6 +109,8 @@ def main():
                     "line_taper_outer", help="Config fields to tune")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="start value of a field (repeatable); default: the default preset")
+    ap.add_argument("--budget", type=float, default=math.inf,
+                    help="stop the search after this many seconds (default: no limit)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
                                                   "tune.md"))
     args = ap.parse_args()
@@ -119,14 +128,14 @@ def main():
         lines.append(msg)
 
     log(f"# bench/tune.py --scenes {args.scenes} --frames {args.frames} --rounds {args.rounds} "
-        f"--params {args.params}" + "".join(f" --set {s}" for s in args.set))
+        f"--params {args.params} --budget {args.budget:g}" + "".join(f" --set {s}" for s in args.set))
     log(f"commit {git_commit()}, load {os.getloadavg()[0]:.1f}; training scenes 0-"
         f"{args.scenes - 1}, 640x480, limits {LIMITS}")
     scenes = [training.scene(i, 640, 480, args.frames, pixels=False) for i in range(args.scenes)]
     cfg0 = E.config(scenes[0], **start)
     log(f"fast solve against full mode: {E.check_fast(cfg0, E.frame_datas(cfg0, scenes[0])):.1e} px")
     t0 = time.perf_counter()
-    best, summary = search(scenes, start, params, args.rounds, log)
+    best, summary = search(scenes, start, params, args.rounds, log, args.budget)
     iters = []
     for ov in (start, best):
         cfg = [E.config(sc, **ov) for sc in scenes[:3]]

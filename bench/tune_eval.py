@@ -2,7 +2,8 @@
 bench/quality.py). Knows no scene set: callers bring their scenes.
 
 `solve` runs a mode of `jaxwarp.solve` on the scene's frame data (no rendering of the output);
-`fast=True` solves a full-mode clip of up to 128 frames as the one block full mode makes of it,
+`fast=True` solves a full-mode clip of up to FULL_BLOCK frames as the one block full mode makes of it
+(track gaps filled as there),
 but with the solver compiled for the weights that the solver itself reads (smoothness, edge
 bending, boundary, tolerance) only, so that a sweep over the weights that `stack_block` folds into
 the block does not recompile; `check_fast` proves it gives full mode's meshes.
@@ -10,17 +11,17 @@ the block does not recompile; `check_fast` proves it gives full mode's meshes.
 
 from __future__ import annotations
 
-import functools
 import time
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from jaxwarp import make_config, metrics
-from jaxwarp.energy import bucket, frame_data, residuals, rows_bucket, stack_block
-from jaxwarp.solve import FULL_MARGIN, FULL_SEGMENT, SlotAssigner, identity_start, pcg, solve_block
-from jaxwarp.solve import solve_meshes, time_bucket
+from jaxwarp.energy import bucket, frame_data, rows_bucket, stack_block
+from jaxwarp.solve import FULL_BLOCK, identity_start, solve_block, solve_meshes, time_bucket, unfold
+from jaxwarp.energy._data import MAX_ROWS_PER_QUAD
+from jaxwarp.solve._driver import MIN_SLOTS
+from jaxwarp.solve._frames import FrameStore
+from jaxwarp.solve._gaps import MAX_GAP
 
 __all__ = ["config", "frame_datas", "solve", "check_fast", "score", "pool", "run",
            "cg_iterations", "METRICS"]
@@ -45,22 +46,29 @@ def frame_datas(cfg, scene) -> list:
 
 
 def _fast_full(cfg, fds):
+    """Full mode's one block (clips of up to FULL_BLOCK frames): the frames with their track
+    gaps filled as MeshSolver's full mode fills them, the block stacked with `cfg`, solved with
+    the folded weights fixed; (meshes, converged, error px, CG iterations)."""
     n = len(fds)
-    assigner = SlotAssigner()
-    slots = [assigner.assign(fd.face_ids.tolist()) for fd in fds]
-    T = time_bucket(n)
-    F = bucket(max([max(s.values(), default=-1) + 1 for s in slots] + [0]), 2)
-    block = stack_block(cfg, fds, slots, T, F, rows_bucket(fds))
+    store = FrameStore(cfg, compact=False, fill=True, max_gap=MAX_GAP, hold=0)
+    for fd in fds:
+        store.add(fd)
+    got = [store.frame(i) for i in range(n)]
+    frames, slots = [g[0] for g in got], [g[1] for g in got]
+    F = bucket(max([max(s.values(), default=-1) + 1 for s in slots] + [0]), MIN_SLOTS)
+    block = stack_block(cfg, frames, slots, time_bucket(n), F,
+                        min(rows_bucket(frames), MAX_ROWS_PER_QUAD))
     sol = solve_block(block, identity_start(block), cfg.replace(**_FOLDED))
-    X = np.asarray(sol.X, np.float64)[:n]
-    return np.asarray(block.grid, np.float64) + X, bool(sol.ok), float(sol.error_px)
+    grid = np.asarray(block.grid, np.float64)
+    X = np.stack([unfold(grid, x)[0] for x in np.asarray(sol.X, np.float64)[:n]])
+    return grid + X, bool(sol.ok), float(sol.error_px), int(sol.iterations)
 
 
 def solve(cfg, fds, mode: str = "full", lookahead: int = 8, fast: bool = True):
     """Meshes (N, R, C, 2) of the frame data in `mode`, whether every solve converged, and the
     largest estimated vertex error, px."""
-    if mode == "full" and fast and len(fds) <= FULL_SEGMENT + FULL_MARGIN:
-        return _fast_full(cfg, fds)
+    if mode == "full" and fast and len(fds) <= FULL_BLOCK:
+        return _fast_full(cfg, fds)[:3]
     sol = solve_meshes(cfg, fds, mode=mode, lookahead=lookahead, past=0)
     return sol.meshes, bool(sol.converged), float(np.max(sol.error_px))
 
@@ -127,33 +135,7 @@ def run(scene, preset: str = "default", mode: str = "full", lookahead: int = 8,
     return out
 
 
-@functools.partial(jax.jit, static_argnames=("cfg", "window"))
-def _iterations(block, cfg, window):
-    from jaxwarp.solve._core import _make_data, _mv, _pc  # the solve's own pieces
-
-    data = _make_data(block, cfg, window)
-    y0 = identity_start(block)
-    _, vjp = jax.vjp(lambda y: residuals(y, block, cfg), y0)
-    b = jax.tree.map(lambda v: -v, vjp(residuals(y0, block, cfg))[0])
-    _, steps, err = pcg(lambda y: _mv(y, data, cfg), lambda y: _pc(y, data), b,
-                        jax.tree.map(jnp.zeros_like, b), tol=cfg.tol_px, max_steps=cfg.max_iters)
-    return steps, err
-
-
 def cg_iterations(cfg, fds) -> int:
-    """CG iterations of the one full-mode block of `fds` from the identity (Gauss-Newton's first,
-    decisive step), or -1 where the solver's internals are not what this expects."""
-    try:
-        from jaxwarp.solve._core import _window
-    except ImportError:
-        return -1
-    n = len(fds)
-    assigner = SlotAssigner()
-    slots = [assigner.assign(fd.face_ids.tolist()) for fd in fds]
-    F = bucket(max([max(s.values(), default=-1) + 1 for s in slots] + [0]), 2)
-    block = stack_block(cfg, fds, slots, time_bucket(n), F, rows_bucket(fds))
-    try:
-        steps, _ = _iterations(block, cfg, _window(block, cfg))
-    except (TypeError, AttributeError, ImportError):
-        return -1
-    return int(steps)
+    """CG iterations of full mode's one block of `fds` (up to FULL_BLOCK frames), all
+    Gauss-Newton steps together."""
+    return _fast_full(cfg, fds)[3]

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import cv2
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
@@ -82,12 +83,29 @@ class FrameData:
 
 
 def validate_boxes(faces, height: int, width: int, where: str = "") -> list:
-    """Check and clip `(track_id, x0, y0, x1, y1)` boxes; boxes fully outside are dropped."""
+    """Check and clip `(track_id, x0, y0, x1, y1)` boxes; boxes fully outside are dropped.
+
+    Track ids are integers (an integral float such as 3.0 counts; 1.7 is an error, so that 1.7
+    and 1.2 cannot both become 1), and one frame cannot hold the same id twice.
+    """
     out = []
+    seen: set[int] = set()
     for face in faces:
         if len(face) != 5:
             raise ValueError(f"face{where} must be (track_id, x0, y0, x1, y1), got {face!r}")
         tid, x0, y0, x1, y1 = face
+        try:
+            whole = (not isinstance(tid, (bool, np.bool_, str, bytes))
+                     and float(tid) == int(float(tid)))
+        except (TypeError, ValueError, OverflowError):
+            whole = False
+        if not whole:
+            raise ValueError(f"track id{where} must be an integer, got {tid!r} in {face!r}")
+        tid = int(float(tid))
+        if tid in seen:
+            raise ValueError(f"two faces{where} have track id {tid}: a track id names one face "
+                             f"in a frame")
+        seen.add(tid)
         vals = np.array([x0, y0, x1, y1], dtype=np.float64)
         if not np.all(np.isfinite(vals)):
             raise ValueError(f"face box{where} has non-finite coordinates: {face!r}")
@@ -442,7 +460,8 @@ def stack_block(cfg: Config, frames: list, slots: list[dict], T: int, F: int, K:
         prev_x = np.zeros((R, C, 2))
     if prev_theta is None:
         prev_theta = np.tile(np.array([1.0, 0.0, 0.0, 0.0]), (F, 1))
-    as_f = lambda a: jnp.asarray(a, dtype=dtype)  # noqa: E731
+    # converted on the host: a conversion on the device would compile for every new shape
+    as_f = lambda a: jax.device_put(np.asarray(a, dtype=np.dtype(dtype)))  # noqa: E731
     return Block(
         grid=as_f(grid), dstereo=as_f(dstereo), fw=as_f(fw), fcen=as_f(fcen),
         fscale=as_f(fscale), fempty=as_f(fempty), coh=as_f(coh), tlink=as_f(tlink),
