@@ -9,8 +9,9 @@ from the current preset and keeps a step when it lowers
 
 with the limits of the metrics m_j (far-line bend p95, beside-face bend p95, wobble p99) inside
 the issue's targets, so that a held-out set has room; the small linear part prefers, of two
-settings with about the same face error, the one whose lines bend less. Each step is tried up and down; the step shrinks when
-neither helps. The best fields are printed as a dict to paste into `_DEFAULT` in
+settings with about the same face error, the one whose lines bend less; a setting under which
+a scene's solve does not converge is rejected. Each step is tried up and down; the step shrinks
+when neither helps. The best fields are printed as a dict to paste into `_DEFAULT` in
 jaxwarp/_config.py, with the CG iterations of the first scenes before and after (the solve's
 tolerance tol_px is in px, so stiffer weights cost iterations). Rerun it after the solver, the
 border or the line handling change.
@@ -40,7 +41,10 @@ LINEAR_STEP = 0.5  # the taper's radii
 
 def objective(summary: dict) -> float:
     """Mean face error, plus 4 x the relative excess of each metric over its limit and 0.02 x
-    each metric relative to its limit."""
+    each metric relative to its limit; infinite where a scene's solve did not converge (a
+    diverged solve is scaled back toward the grid and would look like a trade)."""
+    if not summary.get("converged", True):
+        return math.inf
     rel = [summary[k] / lim for k, lim in LIMITS.items()]
     return summary["face_error"] + sum(4.0 * max(0.0, r - 1.0) + 0.02 * r for r in rel)
 
@@ -51,7 +55,7 @@ def evaluate(scenes, overrides: dict, log=print) -> dict:
         if not r["converged"]:
             log(f"  {sc.name}: the solve did not converge (estimated error {r['error_px']:.3g} "
                 f"px; face error {r['face_error']:.3f})")
-    return E.pool(results)
+    return dict(E.pool(results), converged=all(r["converged"] for r in results))
 
 
 def _fmt(summary: dict) -> str:
