@@ -129,20 +129,26 @@ _PAPER = dict(
     scale=1.0, region_softness=0.0,
 )
 
-# Ours, tuned on the synthetic ground-truth benchmark (bench/quality.py):
-# - a denser mesh, 64 cells across the long side (65 x 49 at 4:3), so that faces 60-100 px across
-#   at 640x480 span enough vertices to take the stereographic shape;
-# - the per-vertex terms (face, temporal) grow as 1/h^2 with the mesh density while the per-edge
-#   smoothness terms do not, and the line term (one residual per quad piece, of length ~h) shrinks
-#   as h. Halving h therefore makes faces and time 4x stronger and lines 2x weaker relative to the
-#   smoothness. lambda_l is raised far more than that (lines stay straight next to strongly
-#   corrected faces), and lambda_t and lambda_c with it (no wobble);
-# - lambda_b large: the frame border stays on the border (the paper's soft 4 let corner faces pull
-#   it in by several px). The preconditioner inverts the boundary exactly, so this costs nothing.
+# Ours. The weights are normalised (`normalise`): the face term per unit area of each face
+# region, the temporal term per unit area, the line term per unit of line length, all in units of
+# u = max(H, W) / 64 px, so that one preset holds from 640x480 to 4K on a mesh of 64 cells across
+# the long side (65 x 49 at 4:3). The line weight tapers near each face (`line_taper_inner`,
+# `line_taper_outer`, in units of the face region's radius): no line weight within the region,
+# the full weight from 4.25 radii on, so that lines beside a face bend gently instead of holding
+# it back. lambda_b is large: the frame border stays on the border.
+#
+# face, line, temporal, coherence and the taper radii were tuned by bench/tune.py on the training
+# set of the scene suite only (8 scenes x 32 frames, 640x480, 90-120 deg, 1-5 heads, true inputs,
+# full mode): its score is the mean face error plus a steep penalty for far-line bend p95 above
+# 0.10 px, beside-face bend p95 above 0.6 px and wobble p99 above 0.06 px. On that suite the
+# lines far from the faces are what limits the correction: the search gave up face correction
+# (0.16 -> 0.39 face error) to bring far-line bend p95 from 0.28 to 0.13 px. Settings with
+# stiffer lines stop converging on some scenes in 400 CG iterations. The held-out set is reported
+# by bench/quality.py (bench/RESULTS.md section 1).
 _DEFAULT = dict(
-    face=128.0, smooth=1.0, edge=2.0, boundary=1024.0, line=8192.0, coherence=16.0,
-    temporal=128.0, scale=1e-3, region_softness=1.0, normalise=True, line_taper_inner=1.5,
-    line_taper_outer=5.0,
+    face=32.0, smooth=1.0, edge=2.0, boundary=1024.0, line=11585.2, coherence=22.627,
+    temporal=181.02, scale=1e-3, region_softness=1.0, normalise=True, line_taper_inner=1.0,
+    line_taper_outer=4.25,
 )
 
 PRESETS = {"paper": _PAPER, "default": _DEFAULT}
