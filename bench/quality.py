@@ -82,6 +82,8 @@ def main():
     ap.add_argument("--training", type=int, default=None, help="training scenes (default all)")
     ap.add_argument("--held-out", type=int, default=None, help="held-out scenes (default all)")
     ap.add_argument("--no-resolutions", action="store_true")
+    ap.add_argument("--only-resolutions", action="store_true",
+                    help="only the held-out set at three frame sizes")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
                                                   "quality.md"))
     args = ap.parse_args()
@@ -97,7 +99,7 @@ def main():
             "held-out": [held_out.scene(i, 640, 480, n, pixels=False) for i in range(n_ho)]}
     per_scene = []
     summary = {}
-    runs = [("default", "full"), ("default", "sequential")]
+    runs = [] if args.only_resolutions else [("default", "full"), ("default", "sequential")]
     for preset, mode in runs:
         for name, scenes in sets.items():
             s, res, sec = run_set(scenes, preset, mode)
@@ -105,7 +107,7 @@ def main():
             out.append(_row(name, preset, mode, s, sec))
             print(out[-1], flush=True)
             per_scene += [(name, preset, mode, sc.name, r) for sc, r in zip(scenes, res)]
-    if not args.quick:
+    if not args.quick and not args.only_resolutions:
         s, res, sec = run_set(sets["held-out"], "paper", "full")
         out.append(_row("held-out", "paper", "full", s, sec))
         print(out[-1], flush=True)
@@ -117,7 +119,7 @@ def main():
         print(out[-1], flush=True)
 
     out += ["", "Targets (issue 10; held-out set, default preset):", ""]
-    for mode in ("full", "sequential"):
+    for mode in () if args.only_resolutions else ("full", "sequential"):
         s = summary[("held-out", "default", mode)]
         parts = []
         for key, op, lim in TARGETS:

@@ -152,6 +152,7 @@ _DEFAULT = dict(
 )
 
 PRESETS = {"paper": _PAPER, "default": _DEFAULT}
+TOL_PX_640 = 5e-3  # the default preset's tol_px up to 640 px on the long side (`make_config`)
 
 
 def _default_mesh(height: int, width: int, preset: str) -> tuple[int, int]:
@@ -180,6 +181,10 @@ def make_config(preset: str = "default", *, height: int, width: int, **overrides
     values = dict(PRESETS[preset])
     rows, cols = _default_mesh(height, width, preset)
     values.update(rows=rows, cols=cols)
+    if preset == "default":
+        # the displacements grow with the frame: so does the tolerance above 640 px (a fixed
+        # 0.005 px is out of float32 CG's reach in 400 iterations at 1080p and 4K)
+        values.update(tol_px=TOL_PX_640 * max(1.0, max(height, width) / 640.0))
     fields = {f.name for f in dataclasses.fields(Config)} - {"height", "width"}
     unknown = set(overrides) - fields
     if unknown:
