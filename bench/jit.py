@@ -1,32 +1,34 @@
-"""Where the time goes: compile time and steady-state ms per frame of every stage, scaling in N,
-and recompiles.
+"""Where the time goes, measured on the code users run: `jaxwarp.Corrector`, `Corrector.run` and the
+`jaxwarp correct` command line, every time beside SciPy's LSMR on the paper's energy in the same run.
 
-    python -m bench.jit                    # all of it (~20 min on 2 cores at load 5)
-    python -m bench.jit --quick            # 640x480 only, short clips, small N (< 3 min)
-    python -m bench.jit --device gpu       # the same on a GPU through JAX (falls back to the CPU)
+    python -m bench.jit                  # everything (~25 min on 2 quiet cores)
+    python -m bench.jit --quick          # 640x480 only, short clips, small N (~5 min)
+    python -m bench.jit --minute         # adds the 1-minute 1080p clip through the CLI (~+6 min)
 
-1. Stages, at 640x480, 1024x768 and 1920x1080, on a rendered synthetic clip
-   (`jaxwarp.synthetic.make_scene`, 3 heads) with the settings the CLI uses by default (`jaxwarp
-   correct IN OUT`: preset default, mode full, x264 preset medium, crf 18): face detection, face
-   tracking, segmentation, lines (`jaxwarp.perception.Perception`'s own per-stage timings; the
-   detector runs on key frames only, its cost is spread over all frames), energy assembly
-   (`frame_data` per frame + `stack_block` of the whole clip / N), the solve (`solve_block` of the
-   whole clip: compile = `lower().compile()`, steady = the compiled call / N), rendering
-   (`render_frame`), decode and encode (`jaxwarp.video`). "First call" is the compile time for the
-   solve and the first-call overhead (session creation, first run) for the others. Steady state is
-   the median over `--repeats` runs of the mean ms per frame, with the spread (min - max).
-   End to end = the sum of the stages without decode and encode; it is checked against a direct
-   timing of `jaxwarp.correct_video` on the same clip (second call).
-2. Profile of the solve at each size: PCG iterations, and the cost of one normal-operator product
-   and one preconditioner application (jitted on their own).
-3. Scaling: solve time and peak RSS against N for full and window (P = K = 8, the CLI's), each
-   point in its own process (peak RSS: the kernel's VmHWM of that process), on `bench/_problems.py` problems
-   (1024x768, 2 faces, the paper preset: 33 x 25 mesh).
-4. Recompiles: a second (and third, fourth) video of another length or another number of faces,
-   counted with `jax_log_compiles` (every XLA compile) and `compile_count()`.
+1. Reference: SciPy's LSMR (column-scaled, the loosest tolerance within 0.01 px of a float64
+   optimum) on the paper preset's energy in the paper's own similarity variables, the full volume
+   of `bench.solve`'s problem (run as `python -m bench.solve`, in a process of its own because it
+   enables float64). Every time below is also given as this reference's ms per frame over ours.
+2. Solve + render with true inputs (faces, masks and lines of `jaxwarp.synthetic.make_scene`, 3
+   heads, 640x480 unless `--sizes` says otherwise): `Corrector.push` / `finish` in full,
+   sequential K = 8 (strides 1, 2, 4) and window P = K = 4, each video run twice on one Corrector
+   (`reset` between; the second run is timed: compiled code is warm, as in a batch worker or a
+   second clip). The Corrector's own stage clock (`CorrectorStats.seconds`) splits frame data,
+   solve and render.
+3. End to end, unaided, in memory: `Corrector.run` over the frames with perception on (CenterFace,
+   selfie segmentation, lines), serial (`staged=False`) against staged (threads for drawing
+   frames, perception and the solve), with the per-stage seconds.
+4. The command line: `python -m jaxwarp correct IN OUT --fov F --timings` on an mp4 with audio
+   (decode and encode included), each size twice in fresh processes (the second finds the
+   compiled solve on disk); wall time includes the process start. `--minute`: a 60 s 1080p clip.
+5. Scaling in N: full mode on `bench._problems` problems at 640x480 (default preset), through
+   `MeshSolver` (the blocks and sweeps full mode runs on long clips), each N in a fresh process:
+   ms per frame, peak RSS, CG iterations.
+6. Recompiles: a second, third... video of another length or face count, counted with
+   `jax_log_compiles`.
 
-Writes bench/results/jit.md and jit.json (`--quick`: jit_quick.*); bench/RESULTS.md is written
-by hand from them.
+Writes bench/results/jit.md and jit.json (`--quick`: jit_quick.*); bench/RESULTS.md is written by
+hand from them. Give the load with every number: the script records `os.getloadavg()`.
 """
 
 from __future__ import annotations
@@ -35,298 +37,225 @@ import argparse
 import json
 import os
 import platform
-import statistics
+import re
 import subprocess
 import sys
 import tempfile
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-from bench._common import git_commit  # noqa: E402
+from bench._common import ROOT, git_commit
 
 RESULTS = os.path.join(ROOT, "bench", "results")
+FOV = 105.0
 
 
-SIZES = ((640, 480), (1024, 768), (1920, 1080))
-PAPER_MS = {"face tracking and segmentation": 63, "line detection and tracking": 37,
-            "mesh optimization": 642, "image warping": 99, "total": 841}
+def _load() -> float:
+    return os.getloadavg()[0]
 
 
-def _set_device(device: str) -> str:
-    """Pick the JAX platform before jax is imported; returns what was asked for."""
-    if device == "cpu":
-        os.environ["JAX_PLATFORMS"] = "cpu"
-    elif device == "gpu":
-        os.environ.setdefault("JAX_PLATFORMS", "cuda,cpu")
-    return device
-
-
-def _stats(values):
-    v = sorted(values)
-    return {"median": statistics.median(v), "min": v[0], "max": v[-1], "n": len(v)}
-
-
-def _fmt(s):
-    return f"{s['median']:.1f} ({s['min']:.1f}–{s['max']:.1f})"
+def _py(args: list[str], timeout: float = 3600, env: dict | None = None
+        ) -> tuple[str, str, float]:
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, *args], capture_output=True, text=True, cwd=ROOT,
+                         timeout=timeout, env={**os.environ, **(env or {})})
+    wall = time.perf_counter() - t0
+    if out.returncode != 0:
+        raise RuntimeError(f"{' '.join(args)} failed ({out.returncode}):\n{out.stderr[-2000:]}")
+    return out.stdout, out.stderr, wall
 
 
 # ------------------------------------------------------------------------------------------------
-# 1 + 2: stages and solve profile
+# 1. the reference
 # ------------------------------------------------------------------------------------------------
 
 
-def bench_size(width, height, n, repeats, log):
-    import jax
-    import numpy as np
+def lsmr_reference(n: int) -> dict:
+    """LSMR's ms per frame on the paper's energy (paper's variables), from bench.solve's table."""
+    text, _, _ = _py(["-m", "bench.solve", "--presets", "paper", "--sizes", str(n), "--repeats", "1"])
+    rows = [ln for ln in text.splitlines() if ln.startswith("|")]
+    head = [c.strip() for c in rows[0].strip("|").split("|")]
+    vals = [c.strip() for c in rows[2].strip("|").split("|")]
+    col = head.index("LSMR scaled, paper's variables, ms/frame")
+    ours = head.index("solve ms/frame (median)")
+    return dict(n=n, lsmr_ms=float(vals[col]), ours_paper_ms=float(vals[ours]),
+                problem="1024x768, 2 faces 260 px, wall lines, paper preset 33x25 (bench.solve)")
 
-    import jaxwarp
-    from jaxwarp import video as V
-    from jaxwarp.energy import rows_bucket, stack_block
-    from jaxwarp.energy import bucket as f_bucket
-    from jaxwarp.perception import Perception
-    from jaxwarp.render import render_frame
-    from jaxwarp.solve._core import _make_data, held_after, identity_start, lower_solve_block
-    from jaxwarp.solve import SlotAssigner, time_bucket
-    from jaxwarp.solve._normal import face_window, normal_mv
+
+# ------------------------------------------------------------------------------------------------
+# 2. solve + render, true inputs
+# ------------------------------------------------------------------------------------------------
+
+MODES = (("full", dict(mode="full")),
+         ("sequential K=8", dict(mode="sequential", lookahead=8)),
+         ("sequential K=8 stride 2", dict(mode="sequential", lookahead=8, stride=2)),
+         ("sequential K=8 stride 4", dict(mode="sequential", lookahead=8, stride=4)),
+         ("window P=K=4", dict(mode="window", past=4, lookahead=4)),
+         ("window P=K=8", dict(mode="window", past=8, lookahead=8)))
+
+
+def _scene(width, height, n, seed=1):
     from jaxwarp.synthetic import make_scene
 
-    out = {"size": f"{width}x{height}", "frames": n}
-    t = time.perf_counter()
-    sc = make_scene(width, height, n, heads=3, seed=3)
-    log(f"{width}x{height}: rendered {n} frames in {time.perf_counter() - t:.1f} s")
-    frames = sc.frames
-    cfg = jaxwarp.make_config("default", height=height, width=width)
-    out["mesh"] = f"{cfg.cols}x{cfg.rows}"
-    stages = {}
-
-    # perception: first call (sessions + first frame), then repeats of the whole clip
-    t = time.perf_counter()
-    p = Perception()
-    p.process(frames[0])
-    first_perc = (time.perf_counter() - t) * 1e3
-    per = {k: [] for k in ("face_detection", "face_tracking", "segmentation", "lines")}
-    obs = None
-    for _ in range(repeats):
-        p.reset()
-        acc = {k: 0.0 for k in per}
-        obs = []
-        for f in frames:
-            o = p.process(f)
-            obs.append(o)
-            for k in per:
-                acc[k] += p.timings[k]
-        for k in per:
-            per[k].append(acc[k] / n)
-    names = {"face_detection": "detection", "face_tracking": "tracking",
-             "segmentation": "segmentation", "lines": "lines"}
-    for k, v in per.items():
-        stages[names[k]] = {"first_ms": first_perc if k == "face_detection" else None, **_stats(v)}
-    faces = [o.faces for o in obs]
-    masks = [o.mask for o in obs]
-    lines = [o.lines for o in obs]
-
-    # energy assembly: frame_data per frame + stack_block of the clip
-    focal = float(sc.focal_at(0))
-    ts = []
-    data = None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        data = [jaxwarp.frame_data(cfg, focal, faces[i], masks[i], lines[i]) for i in range(n)]
-        ts.append((time.perf_counter() - t) * 1e3 / n)
-    assigner = SlotAssigner()
-    slots = [assigner.assign(fd.face_ids.tolist()) for fd in data]
-    T = time_bucket(n)
-    F = f_bucket(max([max(s.values(), default=-1) + 1 for s in slots] + [0]), 2)
-    K = rows_bucket(data)
-    tb = []
-    block = None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        block = stack_block(cfg, data, slots, T, F, K, temporal=True, lines=True)
-        jax.block_until_ready(block)
-        tb.append((time.perf_counter() - t) * 1e3 / n)
-    stages["energy assembly"] = {"first_ms": None, **_stats([a + b for a, b in zip(ts, tb)]),
-                                 "frame_data_ms": statistics.median(ts),
-                                 "stack_block_ms": statistics.median(tb)}
-    out["block"] = {"T": T, "F": F, "K": K}
-
-    # solve: AOT compile, then the compiled call
-    y0 = identity_start(block)
-    t = time.perf_counter()
-    compiled = lower_solve_block(block, y0, cfg).compile()
-    compile_ms = (time.perf_counter() - t) * 1e3
-    tsol = []
-    sol = None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        sol = jax.block_until_ready(compiled(block, y0, held_after(block, cfg)))
-        tsol.append((time.perf_counter() - t) * 1e3 / n)
-    stages["solve"] = {"first_ms": compile_ms, **_stats(tsol)}
-    meshes = np.asarray(sol.X, np.float64)[:n] + np.asarray(block.grid, np.float64)
-
-    # profile: PCG iterations (reported by the solve itself) and one H x, M^-1 x
-    steps = [int(sol.iterations)]  # all Gauss-Newton steps' CG steps together
-    d = _make_data(block, cfg, face_window(block))
-    mv = jax.jit(lambda y, d: normal_mv(y, d.block, cfg, d.rel, d.sten))
-    pc = jax.jit(lambda y, d: d.precond(y))
-    y = (sol.X, sol.theta)
-    jax.block_until_ready(mv(y, d))
-    jax.block_until_ready(pc(y, d))
-    reps = max(5, repeats)
-    t_mv, t_pc = [], []
-    for _ in range(reps):
-        t = time.perf_counter()
-        jax.block_until_ready(mv(y, d))
-        t_mv.append((time.perf_counter() - t) * 1e3)
-        t = time.perf_counter()
-        jax.block_until_ready(pc(y, d))
-        t_pc.append((time.perf_counter() - t) * 1e3)
-    iters = sum(steps)
-    out["profile"] = {
-        "pcg_steps_per_gn_step": steps, "pcg_iterations": iters,
-        "matvec_ms": statistics.median(t_mv), "precond_ms": statistics.median(t_pc),
-        "iterations_ms_per_frame": iters * (statistics.median(t_mv) + statistics.median(t_pc)) / n,
-    }
-
-    # rendering
-    render_frame(frames[0], meshes[0])
-    tr = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        for i in range(n):
-            render_frame(frames[i], meshes[i])
-        tr.append((time.perf_counter() - t) * 1e3 / n)
-    stages["rendering"] = {"first_ms": None, **_stats(tr)}
-
-    # encode (the CLI's defaults: libx264, crf 18, preset medium) and decode
-    with tempfile.TemporaryDirectory() as tmp:
-        path = os.path.join(tmp, "clip.mp4")
-        te, td = [], []
-        first_enc = first_dec = None
-        for r in range(repeats):
-            t = time.perf_counter()
-            w = V.VideoWriter(path, width, height, fps=30, crf=18, preset="medium")
-            for i in range(n):
-                w.write(frames[i])
-                if first_enc is None and i == 0:
-                    first_enc = (time.perf_counter() - t) * 1e3
-            w.close()
-            te.append((time.perf_counter() - t) * 1e3 / n)
-            t = time.perf_counter()
-            k = 0
-            with V.VideoReader(path) as rd:
-                for _ in rd:
-                    if first_dec is None:
-                        first_dec = (time.perf_counter() - t) * 1e3
-                    k += 1
-            td.append((time.perf_counter() - t) * 1e3 / max(k, 1))
-        stages["video decode"] = {"first_ms": first_dec, **_stats(td)}
-        stages["video encode"] = {"first_ms": first_enc, **_stats(te)}
-    out["stages"] = stages
-    core = ("detection", "tracking", "segmentation", "lines", "energy assembly", "solve", "rendering")
-    out["end_to_end_ms"] = sum(stages[s]["median"] for s in core)
-
-    # direct: correct_video on the same clip (CLI defaults), second call
-    jaxwarp.correct_video(frames, focal)
-    t = time.perf_counter()
-    jaxwarp.correct_video(frames, focal)
-    out["correct_video_ms"] = (time.perf_counter() - t) * 1e3 / n
-    log(f"{width}x{height}: mesh {out['mesh']}, block {out['block']}; " + ", ".join(
-        f"{k} {v['median']:.1f}" for k, v in stages.items()) +
-        f" ms/frame; end to end {out['end_to_end_ms']:.0f} ms/frame (correct_video "
-        f"{out['correct_video_ms']:.0f}); solve compile {compile_ms / 1e3:.1f} s, "
-        f"{iters} PCG iterations, H x {out['profile']['matvec_ms']:.1f} ms, M^-1 x "
-        f"{out['profile']['precond_ms']:.1f} ms  [load {os.getloadavg()[0]:.1f}]")
-    return out
+    return make_scene(width, height, n, fov=FOV, heads=3, seed=seed)
 
 
-# ------------------------------------------------------------------------------------------------
-# 3: scaling in N (one child process per point)
-# ------------------------------------------------------------------------------------------------
+def _push_all(c, scene, true_inputs: bool) -> float:
+    t0 = time.perf_counter()
+    n = len(scene.frames)
+    for t in range(n):
+        f = scene.focal if scene.focal is not None and not hasattr(scene.focal, "__len__") \
+            else float(scene.focal[t])
+        kw = dict(faces=scene.faces[t], mask=scene.masks[t], lines=scene.lines[t]) \
+            if true_inputs else {}
+        c.push(scene.frames[t], f, **kw)
+    for _ in c.finish():
+        pass
+    return time.perf_counter() - t0
 
 
-CHILD = r"""
-import json, os, resource, sys, time
-import jax, numpy as np
-from bench._problems import problem
-from jaxwarp.solve import MeshSolver
-from jaxwarp.solve._core import held_after, identity_start, lower_solve_block, solve_block
-from jaxwarp.solve import SlotAssigner, time_bucket
-from jaxwarp.energy import bucket, rows_bucket, stack_block
-mode, n = {mode!r}, {n}
-cfg, data = problem(n)
-def hwm():  # this process's own peak RSS, MB (ru_maxrss would carry the parent's over exec)
-    for line in open("/proc/self/status"):
-        if line.startswith("VmHWM:"):
-            return int(line.split()[1]) / 1024
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-rss0 = hwm()
-if mode == "full":
-    a = SlotAssigner(); slots = [a.assign(fd.face_ids.tolist()) for fd in data]
-    T = time_bucket(n); F = bucket(max(max(s.values(), default=-1) + 1 for s in slots), 2)
-    K = rows_bucket(data)
-    t = time.perf_counter()
-    block = stack_block(cfg, data, slots, T, F, K)
-    y0 = identity_start(block)
-    c = lower_solve_block(block, y0, cfg).compile()
-    compile_s = time.perf_counter() - t
-    t = time.perf_counter()
-    jax.block_until_ready(c(block, y0, held_after(block, cfg)))
-    solve_s = time.perf_counter() - t
-else:
-    st = MeshSolver(cfg, mode="window", past=8, lookahead=8)
-    times = []
-    for fd in data:
-        t = time.perf_counter(); out = st.push(fd); dt = time.perf_counter() - t
-        times += [dt / max(len(out), 1)] * len(out)
-    t = time.perf_counter(); out = list(st.finish()); dt = time.perf_counter() - t
-    times += [dt / max(len(out), 1)] * len(out)
-    compile_s = times[0] - float(np.median(times[1:]))
-    solve_s = sum(times) - compile_s
-rss = hwm()
-print("RESULT" + json.dumps(dict(mode=mode, n=n, compile_s=compile_s, solve_s=solve_s,
-      ms_per_frame=1e3 * solve_s / n, peak_rss_mb=rss, rss_before_solve_mb=rss0,
-      mesh=f"{{cfg.cols}}x{{cfg.rows}}")))
-"""
+def solve_render(width, height, n, log) -> list[dict]:
+    import jaxwarp
 
-
-def scaling(ns_full, ns_window, log):
+    scene = _scene(width, height, n)
     rows = []
-    for mode, ns in (("full", ns_full), ("window", ns_window)):
-        for n in ns:
-            code = CHILD.format(mode=mode, n=n)
-            t = time.perf_counter()
-            r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
-                               env=dict(os.environ))
-            res = [l for l in r.stdout.splitlines() if l.startswith("RESULT")]
-            if r.returncode or not res:
-                log(f"scaling {mode} N={n} failed: {r.stderr[-600:]}")
-                continue
-            row = json.loads(res[0][6:])
-            rows.append(row)
-            log(f"scaling {mode:6s} N={n:5d}: solve {row['solve_s']:.1f} s ({row['ms_per_frame']:.0f} "
-                f"ms/frame), compile {row['compile_s']:.1f} s, peak RSS {row['peak_rss_mb']:.0f} MB "
-                f"({row['rss_before_solve_mb']:.0f} before the solve)  [{time.perf_counter() - t:.0f} s, "
-                f"load {os.getloadavg()[0]:.1f}]")
+    for name, kw in MODES:
+        c = jaxwarp.Corrector(n_frames=n, **kw)
+        _push_all(c, scene, True)  # compiles
+        c.reset(n)
+        wall = _push_all(c, scene, True)
+        s = c.stats.seconds
+        ms = {k: 1e3 * s.get(k, 0.0) / n for k in ("frame data", "solve", "render")}
+        row = dict(size=f"{width}x{height}", mode=name, n=n, wall_ms=1e3 * wall / n,
+                   solve_render_ms=ms["solve"] + ms["render"], **{k + "_ms": v for k, v in ms.items()},
+                   iterations=c.stats.iterations, solves=c.stats.solves, load=_load())
+        log(f"solve+render {row['size']} {name:24s}: {row['solve_render_ms']:.1f} ms/frame "
+            f"(solve {ms['solve']:.1f}, render {ms['render']:.1f}, frame data "
+            f"{ms['frame data']:.1f}; push loop {row['wall_ms']:.1f}) load {row['load']:.1f}")
+        rows.append(row)
     return rows
 
 
-def linear_fit(rows, mode, key):
-    import numpy as np
+# ------------------------------------------------------------------------------------------------
+# 3. end to end in memory: serial against staged
+# ------------------------------------------------------------------------------------------------
 
-    r = [x for x in rows if x["mode"] == mode]
-    if len(r) < 2:
-        return None
-    n = np.array([x["n"] for x in r], float)
-    y = np.array([x[key] for x in r], float)
-    a, b = np.polyfit(n, y, 1)
-    pred = a * n + b
-    r2 = 1 - np.sum((y - pred) ** 2) / max(np.sum((y - y.mean()) ** 2), 1e-12)
-    return {"slope": float(a), "intercept": float(b), "r2": float(r2)}
+
+def staged_vs_serial(width, height, n, log) -> list[dict]:
+    import contextlib
+
+    import jaxwarp
+
+    scene = _scene(width, height, n, seed=2)
+    f = float(scene.focal if not hasattr(scene.focal, "__len__") else scene.focal[0])
+    rows = []
+    c = jaxwarp.Corrector()
+    for staged in (False, True, False, True):  # the first pair warms up models and compiles
+        c.reset(n)
+        t0 = time.perf_counter()
+        with contextlib.closing(c.run(((fr, f) for fr in scene.frames), staged=staged,
+                                      threads=1 if staged else None)) as recs:
+            count = sum(1 for _ in recs)
+        wall = time.perf_counter() - t0
+        assert count == n
+        rows.append(dict(size=f"{width}x{height}", staged=staged, n=n, ms=1e3 * wall / n,
+                         seconds={k: 1e3 * v / n for k, v in c.stats.seconds.items()},
+                         load=_load()))
+    rows = rows[2:]
+    for r in rows:
+        log(f"end to end {r['size']} {'staged' if r['staged'] else 'serial':6s}: {r['ms']:.1f} "
+            f"ms/frame ({1e3 / r['ms']:.1f} fps) " + ", ".join(f"{k} {v:.1f}" for k, v in
+                                                              r["seconds"].items())
+            + f"; load {r['load']:.1f}")
+    return rows
 
 
 # ------------------------------------------------------------------------------------------------
-# 4: recompiles
+# 4. the command line
+# ------------------------------------------------------------------------------------------------
+
+_TIMINGS = re.compile(r"stages, ms per frame: (.*); ([\d.]+) ms per frame in all")
+
+
+def _clip(path, width, height, n, seconds=None):
+    from jaxwarp.testing import tone_clip
+
+    scene = _scene(width, height, n, seed=3)
+    frames = scene.frames
+    total = n if seconds is None else int(round(seconds * 24))
+
+    def pingpong():
+        period = 2 * n - 2
+        for i in range(total):
+            j = i % period
+            yield frames[j if j < n else period - j]
+
+    tone_clip(path, pingpong(), width=width, height=height, fps=24, audio_rate=48000,
+              preset="veryfast")
+    return total
+
+
+def cli(width, height, n, log, *, seconds=None, runs=2, cache=None) -> list[dict]:
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        src = os.path.join(d, "in.mp4")
+        total = _clip(src, width, height, n, seconds)
+        for run in range(runs):
+            _, out, wall = _py(["-m", "jaxwarp", "correct", src, os.path.join(d, "out.mp4"),
+                             "--fov", str(FOV), "--timings", "-q"],
+                            env={"JAXWARP_CACHE_DIR": cache} if cache else None)
+            m = _TIMINGS.search(out)
+            row = dict(size=f"{width}x{height}", frames=total, run=run + 1, wall_s=wall,
+                       wall_fps=total / wall, pipeline_ms=float(m.group(2)) if m else None,
+                       stages=m.group(1) if m else out[-500:], load=_load())
+            log(f"cli {row['size']} {total} frames run {run + 1}: {wall:.1f} s wall "
+                f"({row['wall_fps']:.1f} fps incl. start-up); pipeline {row['pipeline_ms']} ms/frame;"
+                f" {row['stages']}; load {row['load']:.1f}")
+            rows.append(row)
+    return rows
+
+
+# ------------------------------------------------------------------------------------------------
+# 5. scaling in N
+# ------------------------------------------------------------------------------------------------
+
+CHILD = r"""
+import json, resource, sys, time
+import jaxwarp
+from jaxwarp.solve import MeshSolver
+from bench._problems import problem
+a = json.loads(sys.argv[1])
+cfg, data = problem(a["n"], "default", height=480, width=640, face_size=150.0)
+def run():
+    s = MeshSolver(cfg, mode=a["mode"], past=a["past"], lookahead=a["lookahead"], n_frames=a["n"])
+    t0 = time.perf_counter()
+    out = []
+    for fd in data:
+        out += s.push(fd)
+    out += list(s.finish())
+    return time.perf_counter() - t0, s.stats
+run()
+dt, st = run()
+with open("/proc/self/status") as f:
+    hwm = [int(l.split()[1]) for l in f if l.startswith("VmHWM")][0] / 1024
+print(json.dumps(dict(ms=1e3 * dt / a["n"], rss_mb=hwm, solves=st.solves,
+                      iterations=st.iterations_per_solve)))
+"""
+
+
+def scaling(points, log) -> list[dict]:
+    rows = []
+    for mode, n, past, k in points:
+        out, _, _ = _py(["-c", CHILD, json.dumps(dict(mode=mode, n=n, past=past, lookahead=k))])
+        r = json.loads(out.strip().splitlines()[-1])
+        r.update(mode=mode if mode == "full" else f"{mode} P={past} K={k}", n=n, load=_load())
+        log(f"scaling {r['mode']:20s} N={n:5d}: {r['ms']:.2f} ms/frame, peak RSS {r['rss_mb']:.0f} "
+            f"MB, {r['solves']} solves, {r['iterations']:.0f} CG its per solve; load {r['load']:.1f}")
+        rows.append(r)
+    return rows
+
+
+# ------------------------------------------------------------------------------------------------
+# 6. recompiles
 # ------------------------------------------------------------------------------------------------
 
 
@@ -349,13 +278,12 @@ class CompileCounter:
                     counter.names.append(msg.split()[1])
 
         self.handler = H(level=logging.DEBUG)
-        lg = logging.getLogger("jax")
-        lg.addHandler(self.handler)
-        lg.setLevel(logging.DEBUG)
+        self._lg = logging.getLogger("jax")
+        self._lg.addHandler(self.handler)
+        self._lg.setLevel(logging.DEBUG)
         for h in logging.getLogger().handlers + [logging.lastResort]:
             if h is not None:
-                h.setLevel(logging.ERROR)  # keep the records out of the console
-        self._lg = lg
+                h.setLevel(logging.ERROR)
 
     def close(self):
         import jax
@@ -364,17 +292,14 @@ class CompileCounter:
         jax.config.update("jax_log_compiles", False)
 
 
-def recompiles(log, quick):
-
+def recompiles(log, quick) -> list[dict]:
     import jaxwarp
     from bench._problems import face_boxes, wall_lines
     from jaxwarp.projection import focal_from_fov
-    from jaxwarp.solve import solve_meshes
-    from jaxwarp.solve._core import compile_count
+    from jaxwarp.solve import MeshSolver
 
-    # speed does not matter here, only shapes: a small mesh
     H, W = 480, 640
-    cfg = jaxwarp.make_config("default", height=H, width=W, rows=13, cols=17)
+    cfg = jaxwarp.make_config("default", height=H, width=W, rows=13, cols=17)  # shapes only
     focal = focal_from_fov(100.0, H, W)
 
     def video(n, heads, seed):
@@ -386,20 +311,21 @@ def recompiles(log, quick):
               ("D: 1 face", 60, 1), ("E: another length", 200, 2)]
     if quick:
         videos = videos[:3]
-    rows = []
-    cc = CompileCounter()
+    rows, cc = [], CompileCounter()
     try:
         for mode in ("full", "window", "sequential"):
             for name, n, heads in videos:
                 data = video(n, heads, seed=len(name))
-                c0, k0 = len(cc.names), compile_count()
-                solve_meshes(cfg, data, mode=mode, past=8, lookahead=8)
+                c0 = len(cc.names)
+                s = MeshSolver(cfg, mode=mode, past=4, lookahead=8, n_frames=n)
+                for fd in data:
+                    s.push(fd)
+                list(s.finish())
                 new = cc.names[c0:]
                 rows.append(dict(mode=mode, video=name, frames=n, faces=heads, compiles=len(new),
-                                 solve_block_compiles=compile_count() - k0,
                                  functions=sorted(set(new))))
-                log(f"recompiles {mode:10s} video {name:18s} N={n:3d} faces={heads}: {len(new)} XLA "
-                    f"compiles ({compile_count() - k0} of solve_block) {sorted(set(new))}")
+                log(f"recompiles {mode:10s} {name:18s} N={n:3d} faces={heads}: {len(new)} XLA "
+                    f"compiles {sorted(set(new))}")
     finally:
         cc.close()
     return rows
@@ -410,137 +336,109 @@ def recompiles(log, quick):
 # ------------------------------------------------------------------------------------------------
 
 
+def _ratio(ref, ms):
+    return f"{ref / ms:.1f}x" if ms else "–"
+
+
 def write_md(res, path, cmd):
-    L = [f"# jit harness ({'quick' if res['quick'] else 'full'} run)", "",
-         f"`{cmd}` at commit {res.get('commit', 'unknown')} on {res['machine']}; JAX backend `{res['backend']}` ({res['devices']}); "
-         f"load average {res['load_start']:.1f} at start, {res['load_end']:.1f} at the end "
-         f"(the cores are shared: timings are inflated).", ""]
-    L += ["## Stages (ms per frame; median over repeats, (min–max); first call = compile for the "
-          "solve)", ""]
-    sizes = res["sizes"]
-    hdr = "| stage | " + " | ".join(f"{s['size']} first call (ms) | {s['size']} steady" for s in sizes) + " |"
-    L += [hdr, "|" + "---|" * (1 + 2 * len(sizes))]
-    for st in sizes[0]["stages"]:
-        cells = []
-        for s in sizes:
-            v = s["stages"][st]
-            cells += ["–" if v["first_ms"] is None else f"{v['first_ms']:.0f}", _fmt(v)]
-        L.append(f"| {st} | " + " | ".join(cells) + " |")
-    L.append("| **end to end** (sum, no decode/encode) | " + " | ".join(
-        f" | **{s['end_to_end_ms']:.0f}** ({1e3 / s['end_to_end_ms']:.1f} fps)" for s in sizes) + " |")
-    L.append("| correct_video (direct, 2nd call) | " + " | ".join(
-        f" | {s['correct_video_ms']:.0f}" for s in sizes) + " |")
-    L += ["", "Mesh and block per size: " + "; ".join(
-        f"{s['size']}: mesh {s['mesh']} (cols x rows), full-mode block T={s['block']['T']} frames "
-        f"(N={s['frames']}), F={s['block']['F']} face slots, K={s['block']['K']} line rows per quad"
-        for s in sizes) + ".", ""]
-    L += ["## Solve profile", "", "| size | PCG iterations (per Gauss-Newton step) | H x (ms) | "
-          "M^-1 x (ms) | iterations x (H x + M^-1 x) / N (ms/frame) | solve (ms/frame) |",
-          "|---|---|---|---|---|---|"]
-    for s in sizes:
-        p = s["profile"]
-        L.append(f"| {s['size']} | {p['pcg_iterations']} ({', '.join(map(str, p['pcg_steps_per_gn_step']))}) | "
-                 f"{p['matvec_ms']:.1f} | {p['precond_ms']:.1f} | {p['iterations_ms_per_frame']:.0f} | "
-                 f"{s['stages']['solve']['median']:.0f} |")
-    L += ["", "## Scaling in N (1024x768, paper preset 33 x 25 mesh, 2 faces; window P = K = 8)", "",
-          "| mode | N | solve (s) | ms/frame | compile (s) | peak RSS (MB) | RSS before the solve (MB) |",
+    ref = res["reference"]["lsmr_ms"]
+    L = [f"# Where the time goes ({'quick' if res['quick'] else 'full'} run)", "",
+         f"`{cmd}` at commit {res['commit']} on {res['machine']}; JAX backend {res['backend']}; "
+         f"load average {res['load_start']:.1f} at the start and {res['load_end']:.1f} at the end.",
+         "", "## Reference", "",
+         f"SciPy LSMR on the paper's energy in the paper's variables: **{ref:.1f} ms per frame** "
+         f"(N = {res['reference']['n']}, {res['reference']['problem']}); our solve on the same "
+         f"problem {res['reference']['ours_paper_ms']:.2f} ms per frame. 'vs LSMR' below = LSMR's "
+         "ms per frame / ours (higher is better).", "",
+         "## Solve + render, true inputs (`Corrector.push`, second video)", "",
+         "| size | mode | solve + render ms/frame | vs LSMR | solve | render | frame data | "
+         "push loop | CG its | load |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in res["solve_render"]:
+        its = "–" if r["iterations"] is None else f"{r['iterations'] / max(r['solves'], 1):.0f}"
+        L.append(f"| {r['size']} | {r['mode']} | **{r['solve_render_ms']:.1f}** | "
+                 f"{_ratio(ref, r['solve_render_ms'])} | {r['solve_ms']:.1f} | {r['render_ms']:.1f}"
+                 f" | {r['frame data_ms']:.1f} | {r['wall_ms']:.1f} | {its} | {r['load']:.1f} |")
+    L += ["", "## End to end unaided, in memory (`Corrector.run`, full mode, perception on)", "",
+          "| size | run | ms/frame | fps | vs LSMR | stages (ms/frame) | load |",
           "|---|---|---|---|---|---|---|"]
+    for r in res["end_to_end"]:
+        st = ", ".join(f"{k} {v:.1f}" for k, v in r["seconds"].items())
+        L.append(f"| {r['size']} | {'staged' if r['staged'] else 'serial'} | **{r['ms']:.1f}** | "
+                 f"{1e3 / r['ms']:.1f} | {_ratio(ref, r['ms'])} | {st} | {r['load']:.1f} |")
+    L += ["", "## The command line (`jaxwarp correct IN OUT --fov 105 --timings`; decode and "
+          "encode included)", "",
+          "| size | frames | run | wall s | wall fps (with start-up) | pipeline ms/frame | "
+          "stages | load |", "|---|---|---|---|---|---|---|---|"]
+    for r in res["cli"]:
+        L.append(f"| {r['size']} | {r['frames']} | {r['run']} | {r['wall_s']:.1f} | "
+                 f"**{r['wall_fps']:.1f}** | {r['pipeline_ms']} | {r['stages']} | {r['load']:.1f} |")
+    L += ["", "## Scaling in N (`MeshSolver`, 640x480, default preset, second run in the process)",
+          "", "| mode | N | ms/frame | vs LSMR | peak RSS MB | solves | CG its/solve | load |",
+          "|---|---|---|---|---|---|---|---|"]
     for r in res["scaling"]:
-        L.append(f"| {r['mode']} | {r['n']} | {r['solve_s']:.1f} | {r['ms_per_frame']:.0f} | "
-                 f"{r['compile_s']:.1f} | {r['peak_rss_mb']:.0f} | {r['rss_before_solve_mb']:.0f} |")
-    for mode in ("full", "window"):
-        for key, unit in (("solve_s", "s"), ("peak_rss_mb", "MB")):
-            f = res["fits"].get(f"{mode}_{key}")
-            if f:
-                L.append(f"\n{mode} {key}: {f['slope'] * 1000:.3g} {unit} per 1000 frames + "
-                         f"{f['intercept']:.3g} {unit} (R² {f['r2']:.3f})")
-    L += ["", "## Recompiles (small mesh; only shapes matter)", "",
-          "| mode | video | N | faces | XLA compiles | of solve_block | functions compiled |",
-          "|---|---|---|---|---|---|---|"]
+        L.append(f"| {r['mode']} | {r['n']} | {r['ms']:.2f} | {_ratio(ref, r['ms'])} | "
+                 f"{r['rss_mb']:.0f} | {r['solves']} | {r['iterations']:.0f} | {r['load']:.1f} |")
+    L += ["", "## Recompiles (13 x 17 mesh: only shapes matter)", "",
+          "| mode | video | N | faces | XLA compiles | functions |", "|---|---|---|---|---|---|"]
     for r in res["recompiles"]:
-        L.append(f"| {r['mode']} | {r['video']} | {r['frames']} | {r['faces']} | {r['compiles']} | "
-                 f"{r['solve_block_compiles']} | {', '.join(r['functions'])} |")
-    L += ["", "Paper (Intel W-2135, 1024x768): " + ", ".join(f"{k} {v} ms" for k, v in PAPER_MS.items()),
-          ""]
-    with open(path, "w") as fh:
-        fh.write("\n".join(L))
+        L.append(f"| {r['mode']} | {r['video']} | {r['frames']} | {r['faces']} | {r['compiles']} |"
+                 f" {', '.join(r['functions'])} |")
+    with open(path, "w") as f:
+        f.write("\n".join(L) + "\n")
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--device", choices=("cpu", "gpu", "auto"), default="auto",
-                    help="JAX platform: cpu, gpu (CUDA when present, else the CPU), auto (JAX's choice)")
-    ap.add_argument("--sizes", default=None, help="e.g. 640x480,1024x768 (default: all three; quick: 640x480)")
-    ap.add_argument("--frames", type=int, default=None, help="clip length for the stages (30; quick 12)")
-    ap.add_argument("--repeats", type=int, default=None, help="repeats (3; quick 2)")
-    ap.add_argument("--skip", default="", help="comma list of parts to skip: stages, scaling, recompiles")
-    ap.add_argument("--update", action="store_true",
-                    help="keep the parts named in --skip from the existing results file")
-    ap.add_argument("--out", default=RESULTS)
+    ap.add_argument("--minute", action="store_true", help="add a 60 s 1080p clip through the CLI")
+    ap.add_argument("--frames", type=int, default=None, help="frames per clip (48; quick 24)")
+    ap.add_argument("--only", nargs="*", default=None,
+                    choices=["reference", "solve_render", "end_to_end", "cli", "scaling",
+                             "recompiles"])
     args = ap.parse_args(argv)
-    _set_device(args.device)
     import jax
 
-    import jaxwarp
-
-    if args.device == "gpu" and jax.default_backend() == "cpu":
-        print("no GPU visible to JAX: running on the CPU", flush=True)
-    q = args.quick
-    sizes = ([tuple(int(v) for v in s.split("x")) for s in args.sizes.split(",")] if args.sizes
-             else (SIZES[:1] if q else SIZES))
-    n = args.frames or (12 if q else 30)
-    repeats = args.repeats or (2 if q else 3)
-    skip = set(filter(None, args.skip.split(",")))
-    logs = []
+    n = args.frames or (24 if args.quick else 48)
+    sizes = [(640, 480)] if args.quick else [(640, 480), (1024, 768), (1920, 1080)]
+    want = set(args.only or ["reference", "solve_render", "end_to_end", "cli", "scaling",
+                             "recompiles"])
+    res = dict(quick=args.quick, commit=git_commit(), load_start=_load(),
+               machine=f"{platform.machine()}, {os.cpu_count()} cores",
+               backend=jax.default_backend(), reference=dict(lsmr_ms=float("nan"), n=0,
+                                                             ours_paper_ms=float("nan"),
+                                                             problem="not run"),
+               solve_render=[], end_to_end=[], cli=[], scaling=[], recompiles=[])
 
     def log(msg):
         print(msg, flush=True)
-        logs.append(msg)
 
-    import cv2
-    import numpy as np
-    import onnxruntime
-
-    res = {"quick": q, "machine": f"{platform.machine()} {platform.processor() or ''} {os.cpu_count()} cores".replace("  ", " "),
-           "backend": jax.default_backend(), "devices": ", ".join(str(d) for d in jax.devices()),
-           "versions": {"python": platform.python_version(), "jax": jax.__version__,
-                        "jaxlib": __import__("jaxlib").__version__, "numpy": np.__version__,
-                        "opencv": cv2.__version__, "onnxruntime": onnxruntime.__version__,
-                        "jaxwarp": jaxwarp.__version__},
-           "load_start": os.getloadavg()[0], "commit": git_commit()}
-    log(f"{res['machine']}, backend {res['backend']}, load {os.getloadavg()}, versions {res['versions']}")
-    t0 = time.time()
-    stem = "jit_quick" if q else "jit"
-    old = {}
-    if args.update and os.path.exists(os.path.join(args.out, stem + ".json")):
-        with open(os.path.join(args.out, stem + ".json")) as fh:
-            old = json.load(fh)
-        logs.extend(old.get("log", []))
-        res["load_start"] = min(res["load_start"], old.get("load_start", res["load_start"]))
-    res["sizes"] = (old.get("sizes", []) if "stages" in skip else
-                    [bench_size(w, h, n, repeats, log) for w, h in sizes])
-    if "scaling" in skip:
-        res["scaling"] = old.get("scaling", [])
-    else:
-        nf = (30, 60) if q else (30, 100, 300, 1000)
-        nw = (30,) if q else (30, 100, 300, 1000)
-        res["scaling"] = scaling(nf, nw, log)
-    res["fits"] = {f"{m}_{k}": linear_fit(res["scaling"], m, k)
-                   for m in ("full", "window") for k in ("solve_s", "peak_rss_mb")}
-    res["recompiles"] = old.get("recompiles", []) if "recompiles" in skip else recompiles(log, q)
-    res["load_end"] = os.getloadavg()[0]
-    res["seconds"] = time.time() - t0
-    log(f"done in {res['seconds']:.0f} s, load {os.getloadavg()}")
-    cmd = "python -m bench.jit" + " ".join([""] + (argv if argv is not None else sys.argv[1:]))
-    if old:
-        cmd = old.get("cmd", "python -m bench.jit") + "`, then `" + cmd
-    res["cmd"] = cmd
-    os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, stem + ".json"), "w") as fh:
-        json.dump({**res, "log": logs, "cmd": cmd}, fh, indent=1)
-    if res["sizes"]:
-        write_md(res, os.path.join(args.out, stem + ".md"), cmd)
+    if "reference" in want:
+        res["reference"] = lsmr_reference(30 if args.quick else 100)
+        log(f"reference: LSMR {res['reference']['lsmr_ms']:.1f} ms/frame; load {_load():.1f}")
+    if "solve_render" in want:
+        res["solve_render"] = solve_render(640, 480, n, log)
+    if "end_to_end" in want:
+        for w, h in sizes:
+            res["end_to_end"] += staged_vs_serial(w, h, n, log)
+    if "cli" in want:
+        with tempfile.TemporaryDirectory() as cache:
+            for w, h in sizes:
+                res["cli"] += cli(w, h, n, log, cache=cache)
+            if args.minute:
+                res["cli"] += cli(1920, 1080, n, log, seconds=60, runs=1, cache=cache)
+    if "scaling" in want:
+        pts = [("full", m, 0, 0) for m in ((32, 128) if args.quick else (32, 128, 512, 1000))]
+        pts += [("sequential", 128, 0, 8), ("window", 128, 4, 4)]
+        res["scaling"] = scaling(pts, log)
+    if "recompiles" in want:
+        res["recompiles"] = recompiles(log, args.quick)
+    res["load_end"] = _load()
+    stem = "jit_quick" if args.quick else "jit"
+    with open(os.path.join(RESULTS, stem + ".json"), "w") as f:
+        json.dump(res, f, indent=1)
+    cmd = "python -m bench.jit " + " ".join(sys.argv[1:] if argv is None else argv)
+    write_md(res, os.path.join(RESULTS, stem + ".md"), cmd.strip())
+    log(f"wrote bench/results/{stem}.md")
     return 0
 
 
