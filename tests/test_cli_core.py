@@ -125,13 +125,13 @@ def res_focal(clip):
 
 def test_focal_file_gives_each_frame_its_focal(clip, tmp_path, monkeypatch):
     seen = []
-    real = jaxwarp.Corrector.push
+    real = jaxwarp.Corrector._prepare
 
-    def spy(self, frame, focal, **kw):  # the real push, recording the focal it was given
-        seen.append(focal)
-        return real(self, frame, focal, **kw)
+    def spy(self, item):  # every frame's way in (push and the staged run): record its focal
+        seen.append(item.focal)
+        return real(self, item)
 
-    monkeypatch.setattr(jaxwarp.Corrector, "push", spy)
+    monkeypatch.setattr(jaxwarp.Corrector, "_prepare", spy)
     ff = tmp_path / "zoom.txt"
     ff.write_text("# frame focal\n0 100\n7 170\n")
     assert main(["correct", clip, str(tmp_path / "o.mp4"), "--focal-file", str(ff), "-q",
