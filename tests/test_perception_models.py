@@ -19,9 +19,12 @@ def test_model_file_ships_with_its_licence(name):
     assert name in (MODELS_DIR / "README.md").read_text()
 
 
-def test_sessions_are_created_once_and_use_every_core():
+def test_sessions_are_created_once_and_use_every_core(monkeypatch):
     import os
 
+    from jaxwarp.perception import _models
+
+    monkeypatch.setattr(_models, "_CAP", [])  # no cap left by a staged run earlier in the process
     a = session("selfie_segmentation.onnx")
     b = session("selfie_segmentation.onnx")
     assert a is b

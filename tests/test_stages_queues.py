@@ -103,15 +103,17 @@ def test_a_write_error_is_raised_once_and_nothing_after_it_is_written():
 
 
 def test_abort_drops_what_is_queued_and_waits_for_the_thread():
-    out, release = [], threading.Event()
+    out, release, busy = [], threading.Event(), threading.Event()
 
     def write(x):
+        busy.set()
         release.wait(5)
         out.append(x)
 
     w = Behind(write, depth=8, name="t-abort")
     for i in range(5):
         w.put(i)
+    assert busy.wait(5)  # item 0 is being written (the others queued) when abort comes
     threading.Timer(0.2, release.set).start()
     w.abort()
     assert out == [0] and not _alive("t-abort")  # the write in progress finished, no other

@@ -108,11 +108,12 @@ def test_pick_pix_fmt():
 
 
 @needs_x264_10
-def test_cli_keeps_a_ten_bit_input_ten_bit(src10, tmp_path):
+def test_cli_keeps_a_ten_bit_input_ten_bit(src10, tmp_path, capsys):
     from jaxwarp.cli import main
 
     out = str(tmp_path / "out.mp4")
-    with pytest.warns(V.VideoWarning):  # the CLI's frames are 8-bit today
-        assert main(["correct", src10, out, "--fov", "100", "--method", "pannini", "-q",
-                     "--x264-preset", "ultrafast"]) == 0
+    assert main(["correct", src10, out, "--fov", "100", "--method", "pannini", "-q",
+                 "--x264-preset", "ultrafast"]) == 0
+    err = capsys.readouterr().err  # the CLI's frames are 8-bit today: it says so, in one line
+    assert [ln for ln in err.splitlines() if ln.startswith("jaxwarp: warning:") and "8-bit" in ln]
     assert V.probe(out).bit_depth == 10
