@@ -29,7 +29,8 @@ from . import baselines as B
 from . import video as V
 from .projection import focal_from_35mm, focal_from_fov, fov_from_focal, uniform_grid
 
-__all__ = ["main", "build_parser", "CLIError", "read_focal_file", "Undistorter"]
+__all__ = ["main", "build_parser", "add_correction_flags", "CLIError", "read_focal_file",
+           "Undistorter"]
 
 MODES = ("full", "window", "sequential", "per_frame")
 
@@ -993,20 +994,9 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="jaxwarp", description="Correct face distortion in wide-angle videos and "
-                "photos (Lai, Shih, Liang, Yang).")
-    from . import __version__
-
-    p.add_argument("--version", action="version", version=f"jaxwarp {__version__}")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-
-    c = sub.add_parser("correct", help="correct a video, an image sequence or a photo",
-                       description="Correct a video (mp4/mov/mkv, H.264/HEVC), an image sequence "
-                       "(folder, glob or %04d pattern) or a photo. Audio, fps, timestamps and "
-                       "rotation are kept.")
-    c.add_argument("input", metavar="IN")
-    c.add_argument("output", metavar="OUT")
+def add_correction_flags(c: argparse.ArgumentParser) -> None:
+    """The correction flags of `correct`, shared with `batch` (focal, method, undistortion,
+    output)."""
     g = c.add_argument_group("focal length (one of; photos fall back to EXIF)")
     g.add_argument("--fov", type=float, metavar="DEG", help="diagonal field of view in degrees")
     g.add_argument("--focal-px", type=float, metavar="PX", help="focal length in pixels")
@@ -1067,6 +1057,23 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--fps", type=float, default=30.0, help="frame rate of image sequences")
     o.add_argument("--no-audio", action="store_true", help="drop the audio")
     o.add_argument("-q", "--quiet", action="store_true", help="no progress bar or messages")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="jaxwarp", description="Correct face distortion in wide-angle videos and "
+                "photos (Lai, Shih, Liang, Yang).")
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"jaxwarp {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    c = sub.add_parser("correct", help="correct a video, an image sequence or a photo",
+                       description="Correct a video (mp4/mov/mkv, H.264/HEVC), an image sequence "
+                       "(folder, glob or %04d pattern) or a photo. Audio, fps, timestamps and "
+                       "rotation are kept.")
+    c.add_argument("input", metavar="IN")
+    c.add_argument("output", metavar="OUT")
+    add_correction_flags(c)
     c.set_defaults(func=cmd_correct)
 
     d = sub.add_parser("demo", help="correct the built-in synthetic wide-angle clip",
@@ -1084,6 +1091,11 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="print a video's or photo's metadata")
     i.add_argument("input", metavar="IN")
     i.set_defaults(func=cmd_info, quiet=False)
+
+    # `jaxwarp batch`: many videos, on this machine or a Ray cluster (jaxwarp/batch/cli.py)
+    from .batch import cli as batch_cli
+
+    batch_cli.add_parser(sub)
     return p
 
 
