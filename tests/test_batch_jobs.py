@@ -22,6 +22,7 @@ def test_files_folders_and_globs_mirror_their_names(tmp_path):
     _touch(tmp_path / "card" / ".hidden.mp4")
     c = _touch(tmp_path / "loose" / "c.mkv")
     _touch(tmp_path / "globbed" / "x1.mp4")
+    _touch(tmp_path / "globbed" / "x1.mp4.json")
     _touch(tmp_path / "globbed" / "sub" / "x2.mp4")
     out = tmp_path / "out"
     jobs = collect_jobs([str(tmp_path / "card"), c, str(tmp_path / "globbed" / "**" / "x*.mp4")],
@@ -39,7 +40,7 @@ def test_missing_file_empty_folder_and_empty_glob_are_failed_jobs(tmp_path):
     assert [j.error for j in jobs] == [
         f"cannot read {tmp_path / 'gone.mp4'}: no such file",
         f"folder {tmp_path / 'empty'} holds no videos (.mp4, .mov, .m4v, .mkv, .avi, .webm)",
-        f"{tmp_path / '*.mov'} matches no file",
+        f"{tmp_path / '*.mov'} matches no video",
     ]
 
 

@@ -27,14 +27,28 @@ def _finish(m, job, digest="s1", status="done"):
 
 
 def test_new_then_done_then_skipped_after_reload(job, tmp_path):
-    m = Manifest(str(tmp_path / "out"))
+    out = tmp_path / "out"
+    m = Manifest(str(out))
     d = _finish(m, job)
     assert (d.run, d.reason, d.sha256) == (True, "new", content_hash(job.input))
-    again = Manifest(str(tmp_path / "out")).decide(job, "s1")
+    assert (out / "manifest.log").exists()  # recorded at once, before any snapshot
+    again = Manifest(str(out)).decide(job, "s1")
     assert (again.run, again.reason) == (False, "done")
-    saved = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    m.compact()
+    assert not (out / "manifest.log").exists()
+    saved = json.loads((out / "manifest.json").read_text())
     assert saved["entries"]["in.mp4"]["sha256"] == d.sha256
     assert saved["entries"]["in.mp4"]["settings"] == {"fov": 100}
+    assert Manifest(str(out)).decide(job, "s1").reason == "done"
+
+
+def test_a_torn_last_log_line_is_ignored(job, tmp_path):
+    out = tmp_path / "out"
+    _finish(Manifest(str(out)), job)
+    with open(out / "manifest.log", "a") as fh:
+        fh.write('{"key": "other.mp4", "entry": {"status": "do')  # killed mid-write
+    m = Manifest(str(out))
+    assert set(m.entries) == {"in.mp4"} and m.decide(job, "s1").reason == "done"
 
 
 def test_changed_bytes_changed_settings_failed_missing_output_and_redo_run_again(job, tmp_path):

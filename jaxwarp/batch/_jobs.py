@@ -1,6 +1,7 @@
 """The job model of `jaxwarp batch`: which videos, where their outputs go, with which settings.
 
-INPUTS are files, folders (searched recursively for videos), glob patterns, or CSV manifests
+INPUTS are files, folders (searched recursively for videos), glob patterns (their videos), or
+CSV manifests
 with a row per video and per-file focal, FOV and mode. Output names mirror the inputs: a file
 goes to `DIR/NAME`, a folder's videos to `DIR/` plus their path inside the folder, a glob's
 matches to `DIR/` plus their path below the pattern's fixed part, a CSV row to its `output`
@@ -173,9 +174,10 @@ def collect_jobs(inputs: list[str], out_dir: str) -> list[Job]:
                 key = _key(os.path.relpath(f, spec))
                 jobs.append(Job(key, os.path.abspath(f), os.path.join(out_dir, key)))
         elif _is_glob(spec):
-            found = sorted(f for f in glob.glob(spec, recursive=True) if os.path.isfile(f))
+            found = sorted(f for f in glob.glob(spec, recursive=True) if os.path.isfile(f)
+                           and os.path.splitext(f)[1].lower() in VIDEO_EXTENSIONS)
             if not found:
-                jobs.append(Job(_key(spec), spec, "", {}, f"{spec} matches no file"))
+                jobs.append(Job(_key(spec), spec, "", {}, f"{spec} matches no video"))
             base = _glob_base(spec)
             for f in found:
                 key = _key(os.path.relpath(f, base))

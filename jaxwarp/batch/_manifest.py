@@ -1,8 +1,11 @@
 """The batch manifest, `DIR/manifest.json`: per output, the input's content hash, the settings
 and the result, so that a rerun skips what is done and redoes what changed or failed.
 
-The file is rewritten (to a temporary name, then renamed) after every finished video, so an
-interrupted or killed batch keeps everything it finished.
+Every finished video is appended at once to `DIR/manifest.log` (one JSON line, flushed to
+disk), so an interrupted or killed batch keeps everything it finished, and the cost of a record
+does not grow with the size of the library. Loading replays the log over the snapshot
+(`manifest.json`; a torn last line is ignored); `compact()`, at the start and the end of a
+batch, writes the snapshot (to a temporary name, then renamed) and empties the log.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from ._jobs import Job, content_hash
 __all__ = ["Manifest", "Decision", "MANIFEST_NAME"]
 
 MANIFEST_NAME = "manifest.json"
+LOG_NAME = "manifest.log"
 _FORMAT = "jaxwarp-batch-manifest"
 
 
@@ -59,6 +63,7 @@ class Manifest:
 
     def __init__(self, out_dir: str):
         self.path = os.path.join(out_dir, MANIFEST_NAME)
+        self.log = os.path.join(out_dir, LOG_NAME)
         self.entries: dict[str, dict] = {}
         if os.path.exists(self.path):
             try:
@@ -71,6 +76,19 @@ class Manifest:
                 raise ValueError(f"{self.path} is not a jaxwarp batch manifest; choose another "
                                  f"--out-dir or move the file away")
             self.entries = dict(data.get("entries") or {})
+        try:
+            with open(self.log) as fh:
+                for line in fh:
+                    try:
+                        rec = json.loads(line)
+                    except ValueError:  # the last line of a killed batch, half written
+                        continue
+                    if isinstance(rec, dict) and "key" in rec and "entry" in rec:
+                        self.entries[rec["key"]] = rec["entry"]
+        except FileNotFoundError:
+            pass
+        except OSError as exc:
+            raise ValueError(f"cannot read the batch log {self.log}: {exc}") from exc
 
     def _hash(self, job: Job) -> str:
         """The input's sha256, reused from the manifest while its size and mtime are unchanged."""
@@ -109,16 +127,26 @@ class Manifest:
             size, mtime = st.st_size, st.st_mtime_ns
         except OSError:
             size = mtime = None
-        self.entries[job.key] = {
+        entry = {
             "input": job.input, "output": job.output, "size": size, "mtime_ns": mtime,
             "sha256": sha256, "settings": settings, "settings_hash": settings_digest,
             "status": result.get("status"), "error": result.get("error"), "result": result,
         }
-        self.save()
+        self.entries[job.key] = entry
+        line = json.dumps({"key": job.key, "entry": entry}, sort_keys=True, default=str)
+        with open(self.log, "a") as fh:
+            fh.write(line + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
 
     def result_of(self, key: str) -> dict | None:
         e = self.entries.get(key)
         return None if e is None else e.get("result")
 
-    def save(self) -> None:
+    def compact(self) -> None:
+        """Write the snapshot and empty the log."""
         write_json_atomic(self.path, {"format": _FORMAT, "version": 1, "entries": self.entries})
+        try:
+            os.remove(self.log)
+        except FileNotFoundError:
+            pass

@@ -111,7 +111,11 @@ def _local_main(slot: int, cores, cache_dir, tasks, events) -> None:
 
 class LocalPool:
     """One worker process per slot (spawned, so JAX starts clean), each pinned to its share of
-    the cores when there are as many cores as workers."""
+    the cores when there are as many cores as workers.
+
+    Spawned processes re-import the main module: a script that makes a pool (or calls
+    `run_batch`) must do it under `if __name__ == "__main__":`.
+    """
 
     engine = "local"
 

@@ -2,7 +2,8 @@
 
 `--ray` starts a local Ray instance on this machine; `--ray ADDRESS` joins a running cluster
 (`ray start --head` on one machine, `ray start --address HEAD:6379` on the others). Actors ask
-for one GPU each when the cluster has GPUs, else one CPU. Inputs and DIR must be on storage
+for one GPU each when the cluster has GPUs (Ray's count of the GPUs its nodes' JAX will see;
+a share of one when there are more workers than GPUs), else one CPU. Inputs and DIR must be on storage
 every node sees at the same path (workers read and write the files themselves).
 
 Ray is an optional dependency: `pip install "jaxwarp[cluster]"`.
@@ -126,7 +127,8 @@ class RayPool:
 
     engine = "ray"
 
-    def __init__(self, address: str | None, workers: int | None, cache_dir: str | None = None):
+    def __init__(self, address: str | None, workers: int | None, cache_dir: str | None = None,
+                 *, pin: bool = True):
         ray = _ray()
         self._ray = ray
         import jaxwarp
@@ -147,8 +149,10 @@ class RayPool:
         res = ray.cluster_resources()
         gpus, cpus = int(res.get("GPU", 0)), max(1, int(res.get("CPU", 1)))
         self.size = int(workers or (gpus or cpus))
-        self._per = {"num_cpus": 1, "num_gpus": 1} if gpus else {"num_cpus": 1}
-        self._cores = core_sets(self.size) if self._local else [None] * self.size
+        # One GPU per actor; more actors than GPUs share them (fractions Ray can place).
+        self._per = ({"num_cpus": 1, "num_gpus": min(1.0, gpus / self.size)} if gpus
+                     else {"num_cpus": 1})
+        self._cores = core_sets(self.size) if self._local and pin else [None] * self.size
         self._cache_dir = cache_dir
         self._board = ray.remote(_Board).options(num_cpus=0).remote()
         self._cls = ray.remote(_RayWorker)

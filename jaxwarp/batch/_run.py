@@ -27,6 +27,7 @@ from ._worker import Task, VideoResult
 __all__ = ["BatchConfig", "run_batch", "check_out_dir", "partial_files", "make_pool"]
 
 WORK_DIR = ".jaxwarp-batch"  # inside DIR: segment pieces while a split video is in flight
+START_TIMEOUT_S = 300.0  # the longest wait for the first worker to be ready
 
 
 @dataclass
@@ -43,6 +44,7 @@ class BatchConfig:
         save_meshes: write each output's meshes to OUTPUT.meshes.npy.
         cache_dir: JAX's persistent compile cache for the workers (None: none).
         quiet: no progress bars or summary line.
+        pin: give each local worker (and each actor of a local Ray instance) its own cores.
     """
 
     out_dir: str
@@ -99,7 +101,7 @@ def make_pool(cfg: BatchConfig):
     if cfg.engine == "ray":
         from ._ray import RayPool
 
-        return RayPool(cfg.ray_address, cfg.workers, cfg.cache_dir)
+        return RayPool(cfg.ray_address, cfg.workers, cfg.cache_dir, pin=cfg.pin)
     from ._pool import LocalPool
 
     n = cfg.workers or len(os.sched_getaffinity(0))
@@ -237,7 +239,8 @@ def run_batch(jobs: list[Job], options: dict, cfg: BatchConfig, *, pool_factory=
     cfg.out_dir = check_out_dir(cfg.out_dir)
     try:
         manifest = Manifest(cfg.out_dir)
-    except ValueError as exc:
+        manifest.compact()  # what a killed batch left in the log
+    except (ValueError, OSError) as exc:
         raise BatchError(str(exc)) from None
     extra = {"split": cfg.split, "warmup": cfg.warmup if cfg.split else None, **cfg.extra}
     rows: dict[str, dict] = {}
@@ -272,6 +275,14 @@ def run_batch(jobs: list[Job], options: dict, cfg: BatchConfig, *, pool_factory=
             engine = pool.engine
             bars = _Bars(len(plans), pool.size, cfg.quiet)
             _drive(pool, plans, manifest, rows, bars)
+    except BatchError as exc:  # a worker could not start: report what is done, then say so
+        for p in plans:
+            if p.job.key not in rows:
+                rows[p.job.key] = _row(p.job, "failed", reason=p.reason, error=str(exc))
+        write_report(cfg.out_dir, [rows[j.key] for j in jobs if j.key in rows],
+                     {"engine": engine, "out_dir": cfg.out_dir, "started": started,
+                      "error": str(exc)})
+        raise
     except KeyboardInterrupt:
         interrupted = True
         if pool is not None:
@@ -289,6 +300,7 @@ def run_batch(jobs: list[Job], options: dict, cfg: BatchConfig, *, pool_factory=
         if pool is not None and not interrupted:
             pool.close()
         shutil.rmtree(os.path.join(cfg.out_dir, WORK_DIR), ignore_errors=True)
+        manifest.compact()
     ordered = [rows[j.key] for j in jobs if j.key in rows]
     wall = time.perf_counter() - t_start
     summary = {"engine": engine, "workers": pool.size if pool is not None else 0,
@@ -348,7 +360,13 @@ def _drive(pool, plans: list[_Plan], manifest: Manifest, rows: dict, bars: _Bars
             _sweep(r.output for r in plan.results.values())
             _sweep(r.meshes for r in plan.results.values() if r.meshes)
 
+    waiting = time.monotonic()  # since when no worker has been ready
     while queue or running:
+        if idle or running:
+            waiting = time.monotonic()
+        elif time.monotonic() - waiting > START_TIMEOUT_S:
+            raise BatchError(f"no worker started within {START_TIMEOUT_S:g} s (on Ray: does "
+                             f"the cluster have the CPUs or GPUs the workers ask for?)")
         for e in pool.events(0.2):
             if e.kind == "broken":
                 raise BatchError(f"a worker could not start: {e.message}")
