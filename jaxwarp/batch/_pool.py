@@ -110,8 +110,9 @@ def _local_main(slot: int, cores, cache_dir, tasks, events) -> None:
 
 
 class LocalPool:
-    """One worker process per slot (spawned, so JAX starts clean), each pinned to its share of
-    the cores when there are as many cores as workers.
+    """One worker process per slot (spawned, so JAX starts clean). With `pin`, each is pinned to
+    its share of the cores (when there are at least as many cores as workers), which also sizes
+    its JAX and onnxruntime thread pools to them.
 
     Spawned processes re-import the main module: a script that makes a pool (or calls
     `run_batch`) must do it under `if __name__ == "__main__":`.
@@ -119,7 +120,7 @@ class LocalPool:
 
     engine = "local"
 
-    def __init__(self, workers: int, cache_dir: str | None = None, *, pin: bool = True):
+    def __init__(self, workers: int, cache_dir: str | None = None, *, pin: bool = False):
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         self.size = int(workers)

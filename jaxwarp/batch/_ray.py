@@ -122,13 +122,13 @@ class _RayWorker:
 
 
 class RayPool:
-    """Slots as Ray actors. `address` None starts a local instance with `workers` CPUs (pinning
-    each actor to its cores, as the local engine does); else joins that cluster."""
+    """Slots as Ray actors. `address` None starts a local instance with `workers` CPUs (with
+    `pin`, each actor pinned to its cores as the local engine does); else joins that cluster."""
 
     engine = "ray"
 
     def __init__(self, address: str | None, workers: int | None, cache_dir: str | None = None,
-                 *, pin: bool = True):
+                 *, pin: bool = False):
         ray = _ray()
         self._ray = ray
         import jaxwarp

@@ -57,7 +57,7 @@ class BatchConfig:
     save_meshes: bool = False
     cache_dir: str | None = None
     quiet: bool = False
-    pin: bool = True
+    pin: bool = False
     extra: dict = field(default_factory=dict)
 
 

@@ -12,7 +12,7 @@ import os
 
 __all__ = ["add_parser", "run"]
 
-_BATCH_KEYS = ("inputs", "out_dir", "workers", "ray", "no_pin", "split", "split_warmup",
+_BATCH_KEYS = ("inputs", "out_dir", "workers", "ray", "pin", "split", "split_warmup",
                "redo", "save_meshes", "func", "command")
 
 
@@ -40,9 +40,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="run on Ray (pip install \"jaxwarp[cluster]\"): alone, a local Ray "
                         "instance; ADDRESS (HOST:PORT, ray://HOST:PORT or auto) joins a "
                         "running cluster")
-    e.add_argument("--no-pin", action="store_true",
-                   help="do not give each worker its own cores (when the machine also runs "
-                        "other work, the system can then move workers to idle cores)")
+    e.add_argument("--pin", action="store_true",
+                   help="give each worker its own cores (its thread pools then fit them); "
+                        "on a machine that also runs other work, leave it off so that the "
+                        "system can move workers to idle cores")
     e.add_argument("--split", type=int, default=0, metavar="FRAMES",
                    help="share a video longer than 1.5 x FRAMES among workers in segments of "
                         "about FRAMES frames (default 0: one worker per video)")
@@ -110,7 +111,7 @@ def run(args) -> int:
                       ray_address=None if args.ray in (None, "local") else args.ray,
                       redo=args.redo, split=args.split, warmup=args.split_warmup,
                       save_meshes=args.save_meshes, cache_dir=default_cache_dir(),
-                      quiet=args.quiet, pin=not args.no_pin)
+                      quiet=args.quiet, pin=args.pin)
     try:
         jobs = collect_jobs(args.inputs, args.out_dir)
         return run_batch(jobs, options, cfg)
