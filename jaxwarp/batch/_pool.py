@@ -10,6 +10,7 @@ finish and exit. `LocalPool` runs one worker process per slot on this machine; `
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
 import queue
@@ -83,6 +84,26 @@ def core_sets(n: int) -> list[list[int] | None]:
     return out
 
 
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def _thread_env(threads: int):
+    """While a worker is spawned: the OpenMP / BLAS thread counts set to its share of the cores
+    (as Ray does for its actors), unless the user set them. BLAS threads that spin while they
+    wait cost the other workers their cores."""
+    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+    for k in _THREAD_VARS:
+        if saved[k] is None:
+            os.environ[k] = str(threads)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+
+
 def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -128,6 +149,7 @@ class LocalPool:
         self._events = self._ctx.Queue()
         self._cache_dir = cache_dir
         self._cores = core_sets(self.size) if pin else [None] * self.size
+        self._threads = max(1, len(os.sched_getaffinity(0)) // self.size)
         self._procs: list = [None] * self.size
         self._tasks: list = [None] * self.size
         self._busy: dict[int, Task] = {}
@@ -140,7 +162,8 @@ class LocalPool:
         p = self._ctx.Process(target=_local_main, name=f"jaxwarp-batch-{slot}",
                               args=(slot, self._cores[slot], self._cache_dir, q, self._events),
                               daemon=True)
-        p.start()
+        with _thread_env(self._threads):
+            p.start()
         self._procs[slot], self._tasks[slot] = p, q
 
     def submit(self, slot: int, task: Task) -> None:

@@ -11,11 +11,20 @@ decay of the energy's coupling over W frames: a longer W makes the joined meshes
 single-worker meshes (`bench.batch --segments` measures it). The margin M is the lookahead the
 single worker gives the last emitted block (`FULL_MARGIN`; the streaming modes' lookahead).
 
-What the split needs from the solver to be exact rather than convergent in W: a block whose
-frames before *and after* it are held at given meshes (today only the frame before can be held),
-so that the workers can iterate block sweeps (each worker solving its segment with its
-neighbours' current boundary frames held) until the boundary frames stop moving; that converges
-to the joint solve of the whole video, in parallel.
+Two things keep the joined meshes from being the single worker's:
+- the solve: the warm-up's free start decays slowly on the default mesh (lambda_t 128; with the
+  same perception the difference halves about every 64 frames of warm-up, 0.22 px at W = 64 and
+  0.10 px at W = 128 on a 320x240 clip). To be exact rather than convergent in W, the split
+  needs from the solver a block whose frames before *and after* it are held at given meshes
+  (today only the frame before can be held), so that the workers can iterate block sweeps (each
+  solving its segment with its neighbours' current boundary frames held, in parallel) until the
+  boundary frames stop moving: that converges to the joint solve of the whole video;
+- perception: a worker starting at a_k - W has seen fewer frames than a single worker at a_k.
+  Faces agree within a few frames (the detector runs every 8), but the line tracker keeps the
+  lines it has ever tracked (79 a frame at the start of that clip, 215 after 300 frames), so a
+  restarted tracker holds different lines however long the warm-up, and the meshes differ by
+  0.5-0.9 px there. The split needs perception whose state forgets (a line not seen again for D
+  frames is dropped); then a warm-up longer than D makes perception identical.
 
 The pieces each worker encodes (no audio, the source's timestamps) are joined by copying their
 packets into one file with the source's audio (no re-encoding); pieces whose codec headers differ
