@@ -17,7 +17,7 @@ from ._segments import Segment, join_pieces, plan_segments
 from ._worker import CLICorrector, Task, VideoJob, VideoResult, Worker, face_displacement
 
 
-def __getattr__(name):  # RayPool imports Ray's helpers only when asked for
+def __getattr__(name):  # RayPool: Ray is imported only when asked for
     if name == "RayPool":
         from ._ray import RayPool
 
