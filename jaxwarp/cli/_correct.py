@@ -22,7 +22,7 @@ from ._io import Meta, Sink, check_paths, open_source
 from ._signals import Checkpoints, check
 from ._undistort import make_undistorter
 
-__all__ = ["cmd_correct", "make_corrector", "check_options", "debug_every"]
+__all__ = ["cmd_correct", "correct_one", "make_corrector", "check_options", "debug_every"]
 
 
 def debug_every(n_frames: int | None, every: int | None) -> int:
@@ -98,15 +98,8 @@ def cmd_correct(args) -> int:
         observers.append(debug)
     corrector = make_corrector(args, observers=observers, keep_frames=False,
                                n_frames=src.n or None)
-    sink = Sink(out, src, args)
     try:
-        with warnings.catch_warnings():  # said once below, in the command line's words
-            warnings.filterwarnings("ignore", "jaxwarp: the mesh solve", RuntimeWarning)
-            _run(corrector, src, sink, und, focal_at, inp)
-        sink.close()
-    except BaseException:
-        sink.abort()
-        raise
+        sink = correct_one(corrector, src, out, args, und, focal_at)
     finally:
         observers[0].close()
     st = corrector.stats
@@ -123,6 +116,24 @@ def cmd_correct(args) -> int:
     if debug is not None:
         say(args, f"debug files in {args.debug}")
     return 0
+
+
+def correct_one(corrector, src, out: str, args, und, focal_at) -> Sink:
+    """One video or image sequence through `corrector` into `out`: the loop of `jaxwarp
+    correct`, shared with `jaxwarp batch` (whose workers keep one corrector from video to
+    video). The output appears only when it is complete; on any failure or interruption the
+    partial files are removed. The solver's non-convergence is left to the caller to say
+    (`corrector.stats.converged`)."""
+    sink = Sink(out, src, args)
+    try:
+        with warnings.catch_warnings():  # said once by the caller, in its own words
+            warnings.filterwarnings("ignore", "jaxwarp: the mesh solve", RuntimeWarning)
+            _run(corrector, src, sink, und, focal_at, args.input)
+        sink.close()
+    except BaseException:
+        sink.abort()
+        raise
+    return sink
 
 
 def _run(corrector, src, sink, und, focal_at, inp: str) -> None:
