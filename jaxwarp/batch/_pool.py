@@ -48,6 +48,9 @@ class Pool(Protocol):
 
     def busy(self) -> dict[int, Task]: ...
 
+    @property
+    def ready(self) -> set[int]: ...
+
     def interrupt(self) -> None: ...
 
     def close(self) -> None: ...
@@ -104,30 +107,42 @@ def _thread_env(threads: int):
                 os.environ.pop(k, None)
 
 
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
+def _worker_signals():
+    """SIGINT and SIGTERM in a worker process: stop at the next frame (`jaxwarp.cli._signals`),
+    quietly (the batch says it once); a second signal stops at once."""
+    from ..cli._signals import DeferredSignals, Interrupted
+
+    class Quiet(DeferredSignals):
+        def _handle(self, signum, frame) -> None:
+            if self.signum is not None:
+                raise Interrupted(signum)
+            self.signum = signum
+
+    return Quiet(restore=False)
 
 
-def _local_main(slot: int, cores, cache_dir, tasks, events) -> None:
-    """A local worker process: pin to its cores, start a `Worker`, run tasks until None."""
-    signal.signal(signal.SIGTERM, _raise_interrupt)
+def _local_main(slot: int, cores, tasks, events) -> None:
+    """A local worker process: pin to its cores, start a `Worker`, run tasks until None. An
+    interrupted task removes its partial output; the process then ends at once."""
     try:
-        if cores:
-            os.sched_setaffinity(0, cores)  # before JAX and onnxruntime size their thread pools
-        try:
-            w = Worker(f"local/{slot}", "local", cache_dir)
-        except Exception as exc:  # models missing, JAX broken: the whole batch cannot run
-            events.put(Event("broken", slot, message=f"{type(exc).__name__}: {exc}"))
-            return
-        events.put(Event("ready", slot, message=w.name))
-        while True:
-            task = tasks.get()
-            if task is None:
+        with _worker_signals():
+            if cores:
+                os.sched_setaffinity(0, cores)  # before JAX and onnxruntime size their pools
+            try:
+                w = Worker(f"local/{slot}", "local")
+            except Exception as exc:  # models missing, JAX broken: the batch cannot run
+                events.put(Event("broken", slot, message=f"{type(exc).__name__}: {exc}"))
                 return
-            prog = Throttle(lambda d, t: events.put(Event("progress", slot, done=d, total=t)))
-            events.put(Event("done", slot, result=w.run(task, prog)))
-    except KeyboardInterrupt:  # stopped: the sink has removed its partial file
-        os._exit(130)
+            events.put(Event("ready", slot, message=w.name))
+            while True:
+                task = tasks.get()
+                if task is None:
+                    return
+                prog = Throttle(lambda d, t: events.put(Event("progress", slot, done=d,
+                                                              total=t)))
+                events.put(Event("done", slot, result=w.run(task, prog)))
+    except KeyboardInterrupt:
+        os._exit(130)  # no interpreter shutdown under native threads cut short
 
 
 class LocalPool:
@@ -141,18 +156,18 @@ class LocalPool:
 
     engine = "local"
 
-    def __init__(self, workers: int, cache_dir: str | None = None, *, pin: bool = False):
+    def __init__(self, workers: int, *, pin: bool = False):
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         self.size = int(workers)
         self._ctx = mp.get_context("spawn")
         self._events = self._ctx.Queue()
-        self._cache_dir = cache_dir
         self._cores = core_sets(self.size) if pin else [None] * self.size
         self._threads = max(1, len(os.sched_getaffinity(0)) // self.size)
         self._procs: list = [None] * self.size
         self._tasks: list = [None] * self.size
         self._busy: dict[int, Task] = {}
+        self._up: set[int] = set()  # slots whose worker has said it is ready
         self._closing = False
         for s in range(self.size):
             self._start(s)
@@ -160,7 +175,7 @@ class LocalPool:
     def _start(self, slot: int) -> None:
         q = self._ctx.Queue()
         p = self._ctx.Process(target=_local_main, name=f"jaxwarp-batch-{slot}",
-                              args=(slot, self._cores[slot], self._cache_dir, q, self._events),
+                              args=(slot, self._cores[slot], q, self._events),
                               daemon=True)
         with _thread_env(self._threads):
             p.start()
@@ -189,6 +204,8 @@ class LocalPool:
         for e in out:
             if e.kind == "done":
                 self._busy.pop(e.slot, None)
+            elif e.kind == "ready":
+                self._up.add(e.slot)
         for s in dead:
             if self._closing:
                 continue
@@ -197,11 +214,17 @@ class LocalPool:
             why = (f"killed by signal {-code}" if code is not None and code < 0
                    else f"exited with status {code}")
             out.append(Event("died", s, task=task, message=f"the worker process {why}"))
+            self._up.discard(s)
             self._start(s)
         return out
 
     def busy(self) -> dict[int, Task]:
         return dict(self._busy)
+
+    @property
+    def ready(self) -> set[int]:
+        """The slots whose worker is up and has no task (a pool that outlives a batch)."""
+        return self._up - set(self._busy)
 
     def interrupt(self) -> None:
         """Stop every worker now: SIGTERM (each aborts its writer), then SIGKILL after 10 s."""

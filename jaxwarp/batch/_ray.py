@@ -98,11 +98,11 @@ class _RayWorker:
     """A `Worker` as a Ray actor. A task cancelled by the scheduler stops at the next frame
     (removing its partial output)."""
 
-    def __init__(self, slot: int, cache_dir, board, cores):
+    def __init__(self, slot: int, board, cores):
         if cores:
             os.sched_setaffinity(0, cores)
         self.slot, self.board = slot, board
-        self.worker = Worker(f"ray/{slot}", "ray", cache_dir)
+        self.worker = Worker(f"ray/{slot}", "ray")
 
     def name(self) -> str:
         return self.worker.name
@@ -127,8 +127,7 @@ class RayPool:
 
     engine = "ray"
 
-    def __init__(self, address: str | None, workers: int | None, cache_dir: str | None = None,
-                 *, pin: bool = False):
+    def __init__(self, address: str | None, workers: int | None, *, pin: bool = False):
         ray = _ray()
         self._ray = ray
         import jaxwarp
@@ -153,18 +152,18 @@ class RayPool:
         self._per = ({"num_cpus": 1, "num_gpus": min(1.0, gpus / self.size)} if gpus
                      else {"num_cpus": 1})
         self._cores = core_sets(self.size) if self._local and pin else [None] * self.size
-        self._cache_dir = cache_dir
         self._board = ray.remote(_Board).options(num_cpus=0).remote()
         self._cls = ray.remote(_RayWorker)
         self._actors: list = [None] * self.size
         self._starting: dict = {}  # ref of name() -> slot
         self._inflight: dict = {}  # ref of run() -> (slot, task)
+        self._up: set[int] = set()  # slots whose actor has said it is ready
         for s in range(self.size):
             self._start(s)
 
     def _start(self, slot: int) -> None:
         a = self._cls.options(**self._per, max_restarts=0).remote(
-            slot, self._cache_dir, self._board, self._cores[slot])
+            slot, self._board, self._cores[slot])
         self._actors[slot] = a
         self._starting[a.name.remote()] = slot
 
@@ -173,6 +172,11 @@ class RayPool:
 
     def busy(self) -> dict[int, Task]:
         return {s: t for s, t in self._inflight.values()}
+
+    @property
+    def ready(self) -> set[int]:
+        """The slots whose actor is up and has no task (a pool that outlives a batch)."""
+        return self._up - set(self.busy())
 
     def events(self, timeout: float) -> list[Event]:
         ray = self._ray
@@ -190,6 +194,7 @@ class RayPool:
                 slot = self._starting.pop(ref)
                 try:
                     out.append(Event("ready", slot, message=ray.get(ref)))
+                    self._up.add(slot)
                 except ray.exceptions.RayActorError as exc:
                     out.append(Event("broken", slot, message=_why(exc)))
                 continue
@@ -199,6 +204,7 @@ class RayPool:
             except ray.exceptions.RayActorError as exc:
                 out.append(Event("died", slot, task=task,
                                  message=f"the worker actor died: {_why(exc)}"))
+                self._up.discard(slot)
                 self._start(slot)
             except ray.exceptions.RayTaskError as exc:
                 out.append(Event("died", slot, task=task, message=_why(exc)))

@@ -1,17 +1,17 @@
 """The batch scheduler: the one code path both engines run.
 
-jobs -> (manifest: skip what is done) -> tasks (a video, or its segments) -> a pool's slots ->
-results -> manifest, report, progress. Ctrl-C (or SIGTERM) stops the workers, removes the
-partial files of the videos in flight and keeps everything finished.
+jobs -> (manifest: skip what is done) -> plans -> tasks on a pool's slots -> results ->
+manifest, report, progress. A whole video is one task. A video split across workers is three
+stages of tasks (perceive its segments, solve it, render its segments; see `_split`) and a
+join. Ctrl-C (or SIGTERM) stops the workers, removes the partial files of what was in flight
+and keeps everything finished.
 """
 
 from __future__ import annotations
 
 import datetime
-import glob
 import os
 import shutil
-import signal
 import sys
 import tempfile
 import time
@@ -21,28 +21,26 @@ from dataclasses import dataclass, field
 from ._jobs import BatchError, Job, job_settings, settings_hash
 from ._manifest import Manifest
 from ._report import write_report
-from ._segments import align_for, join_meshes, join_pieces, plan_segments
 from ._worker import Task, VideoResult
 
-__all__ = ["BatchConfig", "run_batch", "check_out_dir", "partial_files", "make_pool"]
+__all__ = ["BatchConfig", "run_batch", "check_out_dir", "make_pool", "WORK_DIR"]
 
-WORK_DIR = ".jaxwarp-batch"  # inside DIR: segment pieces while a split video is in flight
+WORK_DIR = ".jaxwarp-batch"  # inside DIR: a split video's records, meshes and pieces
 START_TIMEOUT_S = 300.0  # the longest wait for the first worker to be ready
 
 
 @dataclass
 class BatchConfig:
-    """How a batch runs (not what it computes, except `split`/`warmup`, which are settings).
+    """How a batch runs.
 
     Attributes:
         out_dir: DIR.
         engine: "local" or "ray". workers: slots (None: one per core, or per GPU on Ray).
         ray_address: None for a local Ray instance, else the cluster's address.
         redo: run every job, whatever the manifest says.
-        split: segment length in frames for long videos (0: never split).
-        warmup: frames each segment solves before its first (see `_segments`).
+        split: segment length in frames for long videos (0: never split); warmup: the frames
+            each segment perceives before its first (a setting: it changes the meshes).
         save_meshes: write each output's meshes to OUTPUT.meshes.npy.
-        cache_dir: JAX's persistent compile cache for the workers (None: none).
         quiet: no progress bars or summary line.
         pin: give each local worker (and each actor of a local Ray instance) its own cores.
     """
@@ -53,12 +51,10 @@ class BatchConfig:
     ray_address: str | None = None
     redo: bool = False
     split: int = 0
-    warmup: int = 128
+    warmup: int = 32
     save_meshes: bool = False
-    cache_dir: str | None = None
     quiet: bool = False
     pin: bool = False
-    extra: dict = field(default_factory=dict)
 
 
 def check_out_dir(path: str) -> str:
@@ -75,57 +71,67 @@ def check_out_dir(path: str) -> str:
     return path
 
 
-def partial_files(output: str) -> list[str]:
-    """The temporary files a writer of `output` (and of its side-by-side video and meshes) may
-    leave: `.NAME.partial-*.EXT` (jaxwarp.video.partial_path) and `.NAME*.tmp`."""
-    d, name = os.path.split(output)
-    stem, ext = os.path.splitext(name)
-    pats = [f".{glob.escape(stem)}.partial-*{glob.escape(ext)}",
-            f".{glob.escape(stem)}_side_by_side.partial-*{glob.escape(ext)}",
-            f".{glob.escape(name)}.meshes.npy.*.tmp"]
-    out = []
-    for p in pats:
-        out += glob.glob(os.path.join(glob.escape(d), p))
-    return out
-
-
-def _sweep(paths) -> None:
-    for p in paths:
-        try:
-            os.remove(p)
-        except OSError:
-            pass
-
-
 def make_pool(cfg: BatchConfig):
+    """The engine's pool of workers."""
     if cfg.engine == "ray":
         from ._ray import RayPool
 
-        return RayPool(cfg.ray_address, cfg.workers, cfg.cache_dir, pin=cfg.pin)
+        return RayPool(cfg.ray_address, cfg.workers, pin=cfg.pin)
     from ._pool import LocalPool
 
-    n = cfg.workers or len(os.sched_getaffinity(0))
-    return LocalPool(n, cfg.cache_dir, pin=cfg.pin)
+    return LocalPool(cfg.workers or len(os.sched_getaffinity(0)), pin=cfg.pin)
+
+
+def _meshes_path(output: str) -> str:
+    return output + ".meshes.npy"
+
+
+def _outputs_of(task: Task) -> list[str]:
+    """The files a task writes (for their partials)."""
+    out = [task.output]
+    if task.kind == "video":
+        base, ext = os.path.splitext(task.output)
+        out.append(base + "_side_by_side" + ext)
+        if task.meshes:
+            out.append(task.meshes)
+    return out
+
+
+def _sweep(task: Task) -> None:
+    """Remove what a stopped or dead worker left of `task` (its process is gone)."""
+    from .. import video as V
+
+    for p in _outputs_of(task):
+        V.remove_stale_partials(p)
 
 
 @dataclass
 class _Plan:
+    """One job's way through the batch: its stages of tasks, in order."""
+
     job: Job
     sha256: str | None
     settings: dict
     digest: str
     reason: str
-    tasks: list
-    results: dict = field(default_factory=dict)  # segment -> VideoResult
+    options: dict
+    stages: list  # of lists of Tasks; a split video's later stages are made when they are due
+    work: str | None = None  # a split video's work folder prefix
+    segments: list = field(default_factory=list)
+    results: dict = field(default_factory=dict)  # task kind -> the results of its stage
     started: float | None = None
+    failed: bool = False
 
 
 def _row(job: Job, status: str, **kw) -> dict:
     return {"input": job.input, "output": job.output or None, "status": status, **kw}
 
 
-def _meshes_path(output: str) -> str:
-    return output + ".meshes.npy"
+def _split_note(opts: dict) -> str | None:
+    """Why these settings cannot be split (None: they can)."""
+    if opts.get("method", "ours") != "ours" or opts.get("mode", "full") != "full":
+        return "not split: --split shares the joint solve of --mode full with --method ours"
+    return None
 
 
 def _plan_job(job: Job, options: dict, cfg: BatchConfig, d, settings, digest) -> _Plan:
@@ -134,62 +140,93 @@ def _plan_job(job: Job, options: dict, cfg: BatchConfig, d, settings, digest) ->
         for k in ("fov", "focal_px", "focal_35mm"):
             opts[k] = job.overrides.get(k)
     meshes = _meshes_path(job.output) if cfg.save_meshes else None
-    whole = [Task(job.key, job.input, job.output, opts, meshes)]
-    plan = _Plan(job, d.sha256, settings, digest, d.reason, whole)
-    if cfg.split <= 0:
+    whole = Task("video", job.key, job.input, job.output, opts, meshes)
+    plan = _Plan(job, d.sha256, settings, digest, d.reason, opts, [[whole]])
+    if cfg.split <= 0 or _split_note(opts):
         return plan
     from .. import video as V
+    from ._split import plan_segments
 
     try:
         n = V.probe(job.input).frame_count
     except V.VideoError:
         return plan  # the worker reports it
-    align, margin = align_for(opts)
-    segs = plan_segments(n, cfg.split, cfg.warmup, align, margin)
+    segs = plan_segments(n, cfg.split, cfg.warmup)
     if len(segs) == 1:
         return plan
     work = os.path.join(cfg.out_dir, WORK_DIR)
     os.makedirs(work, exist_ok=True)
-    ext = os.path.splitext(job.output)[1]
-    safe = job.key.replace("/", "__")
-    plan.tasks = [Task(job.key, job.input, os.path.join(work, f"{safe}.{s.index:04d}{ext}"),
-                       opts, None if meshes is None else
-                       os.path.join(work, f"{safe}.{s.index:04d}.meshes.npy"),
-                       decode=s.decode, emit=s.emit, segment=s.index) for s in segs]
+    plan.work = os.path.join(work, job.key.replace("/", "__"))
+    plan.segments = segs
+    plan.stages = [[Task("perceive", job.key, job.input, f"{plan.work}.{s.index:04d}.pkl", opts,
+                         frames=(s.perceive[0], s.emit[1]), keep=s.emit, segment=s.index)
+                    for s in segs]]
     return plan
 
 
-def _join(plan: _Plan) -> VideoResult:
-    """One result from a split video's segments (all done): the pieces joined into the output."""
-    rs = [plan.results[k] for k in sorted(plan.results)]
-    job, o = plan.job, plan.tasks[0].options
-    n = join_pieces([r.output for r in rs], job.input, job.output,
-                    copy_audio=not o.get("no_audio"), crf=o.get("crf", 18),
-                    preset=o.get("x264_preset", "medium"))
+def _next_stage(plan: _Plan) -> list[Task]:
+    """A split video's next tasks once a stage is done: perceive -> solve -> render."""
+    done = plan.stages[-1][0].kind
+    j, opts = plan.job, plan.options
+    if done == "perceive":
+        parts = tuple(t.output for t in plan.stages[-1])
+        return [Task("solve", j.key, j.input, f"{plan.work}.meshes.npy", opts, parts=parts)]
+    if done == "solve":
+        ext = os.path.splitext(j.output)[1]
+        meshes = plan.stages[-1][0].output
+        return [Task("render", j.key, j.input, f"{plan.work}.{s.index:04d}{ext}", opts,
+                     meshes=meshes, frames=s.emit, segment=s.index) for s in plan.segments]
+    return []
+
+
+def _join(plan: _Plan, cfg: BatchConfig) -> VideoResult:
+    """A split video's result: its rendered pieces joined into the output, and the numbers of
+    its stages."""
+    import numpy as np
+
+    from ._join import join_pieces
+    from ._tally import save_meshes
+
+    j, o = plan.job, plan.options
+    rs = [r for stage in plan.results.values() for r in stage]
+    solved = plan.results["solve"][0]
+    pieces = [t.output for t in plan.stages[-1]]
+    n = join_pieces(pieces, j.input, j.output, copy_audio=not o.get("no_audio"),
+                    crf=o.get("crf", 18), preset=o.get("x264_preset", "medium"))
     meshes = None
-    if all(r.meshes for r in rs):
-        meshes = join_meshes([r.meshes for r in rs], _meshes_path(job.output))
-    wall = time.perf_counter() - plan.started if plan.started else sum(r.wall_s or 0 for r in rs)
-    samples = sum(r.face_samples for r in rs)
-    disp = [r.face_displacement_px for r in rs if r.face_displacement_px is not None]
+    if cfg.save_meshes:
+        meshes = save_meshes(_meshes_path(j.output), np.load(solved.output))
+    wall = time.perf_counter() - plan.started
+    workers = sorted({r.worker for r in rs if r.worker})
     return VideoResult(
-        key=job.key, input=job.input, output=job.output,
-        frames_in=sum((t.emit[1] - t.emit[0]) for t in plan.tasks),
-        frames_out=n, video_fps=rs[0].video_fps, fps=n / wall if wall > 0 else None,
-        wall_s=wall, faces_seen=(sum(r.faces_seen or 0 for r in rs)
-                                 if any(r.faces_seen is not None for r in rs) else None),
-        face_displacement_px=(sum((r.face_displacement_px or 0) * r.face_samples for r in rs)
-                              / samples if samples else (0.0 if disp else None)),
-        face_samples=samples, segments=len(rs),
-        worker="; ".join(r.worker or "" for r in rs), engine=rs[0].engine,
+        key=j.key, input=j.input, output=j.output, frames_in=solved.frames_in, frames_out=n,
+        video_fps=rs[0].video_fps, fps=n / wall if wall > 0 else None, wall_s=wall,
+        faces_seen=solved.faces_seen, face_displacement_px=solved.face_displacement_px,
+        segments=len(plan.segments), worker="; ".join(workers), engine=rs[0].engine,
         warnings=sorted({w for r in rs for w in r.warnings}), meshes=meshes)
 
 
+def _clean(plan: _Plan) -> None:
+    """Remove a split video's work files."""
+    if plan.work is None:
+        return
+    folder, prefix = os.path.split(plan.work)
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return
+    for name in names:
+        if name.startswith(os.path.basename(prefix) + "."):
+            try:
+                os.remove(os.path.join(folder, name))
+            except OSError:
+                pass
+
+
 class _Bars:
-    """Progress: one bar for the videos, one per worker for its current video's frames."""
+    """Progress: one bar for the videos, one per worker for its current task's frames."""
 
     def __init__(self, total: int, slots: int, quiet: bool):
-        self.quiet = quiet
         self.videos = self.slots = None
         if quiet:
             return
@@ -205,15 +242,14 @@ class _Bars:
     def start(self, slot: int, task: Task) -> None:
         if self.slots:
             b = self.slots[slot]
-            name = task.key if task.segment is None else f"{task.key} #{task.segment}"
+            name = task.key if task.segment is None else f"{task.key} {task.kind} #{task.segment}"
             b.reset(total=0)
             b.set_description_str(f"worker {slot}: {name}", refresh=False)
 
     def frames(self, slot: int, done: int, total: int) -> None:
         if self.slots:
             b = self.slots[slot]
-            b.total = total
-            b.n = done
+            b.total, b.n = total, done
             b.refresh()
 
     def video_done(self) -> None:
@@ -227,13 +263,12 @@ class _Bars:
             self.videos.close()
 
 
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
+def run_batch(jobs: list[Job], options: dict, cfg: BatchConfig, *, pool=None) -> int:
+    """Run a batch; returns the exit status: 0 (all done or skipped), 1 (any failed), 130 / 143
+    (interrupted by SIGINT / SIGTERM). Raises `BatchError` for a problem found before any work
+    starts. `pool`: a running pool to use and leave running (else one is started and closed)."""
+    from .. import video as V
 
-
-def run_batch(jobs: list[Job], options: dict, cfg: BatchConfig, *, pool_factory=None) -> int:
-    """Run a batch; returns the exit status (0 all done or skipped, 1 any failed, 130
-    interrupted). Raises `BatchError` for a problem found before any work starts."""
     t_start = time.perf_counter()
     started = datetime.datetime.now().astimezone().isoformat(timespec="seconds")
     cfg.out_dir = check_out_dir(cfg.out_dir)
@@ -242,14 +277,14 @@ def run_batch(jobs: list[Job], options: dict, cfg: BatchConfig, *, pool_factory=
         manifest.compact()  # what a killed batch left in the log
     except (ValueError, OSError) as exc:
         raise BatchError(str(exc)) from None
-    extra = {"split": cfg.split, "warmup": cfg.warmup if cfg.split else None, **cfg.extra}
+    extra = {"split": cfg.split, "warmup": cfg.warmup if cfg.split else None}
     rows: dict[str, dict] = {}
     plans: list[_Plan] = []
     for job in jobs:
         if job.error is not None:
             rows[job.key] = _row(job, "failed", error=job.error)
             continue
-        _sweep(partial_files(job.output))  # left by a killed earlier run
+        V.remove_stale_partials(job.output)  # left by a killed earlier run
         settings = job_settings(options, job, extra)
         digest = settings_hash(settings)
         needed = (_meshes_path(job.output),) if cfg.save_meshes else ()
@@ -264,18 +299,18 @@ def run_batch(jobs: list[Job], options: dict, cfg: BatchConfig, *, pool_factory=
             rows[job.key] = {**earlier, **_row(job, "skipped", reason="done before")}
             continue
         plans.append(_plan_job(job, options, cfg, d, settings, digest))
-    pool = None
+    own = pool is None
     bars = None
-    interrupted = False
-    engine = cfg.engine
-    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    code = 0
+    engine = cfg.engine if own else pool.engine
     try:
         if plans:
-            pool = (pool_factory or make_pool)(cfg)
+            if own:
+                pool = make_pool(cfg)
             engine = pool.engine
             bars = _Bars(len(plans), pool.size, cfg.quiet)
-            _drive(pool, plans, manifest, rows, bars)
-    except BatchError as exc:  # a worker could not start: report what is done, then say so
+            _drive(pool, plans, manifest, rows, bars, cfg)
+    except BatchError as exc:  # no worker could start: report what is done, then say so
         for p in plans:
             if p.job.key not in rows:
                 rows[p.job.key] = _row(p.job, "failed", reason=p.reason, error=str(exc))
@@ -283,51 +318,54 @@ def run_batch(jobs: list[Job], options: dict, cfg: BatchConfig, *, pool_factory=
                      {"engine": engine, "out_dir": cfg.out_dir, "started": started,
                       "error": str(exc)})
         raise
-    except KeyboardInterrupt:
-        interrupted = True
+    except KeyboardInterrupt as exc:
+        code = getattr(exc, "code", 130)
         if pool is not None:
             busy = pool.busy()
             pool.interrupt()
             for t in busy.values():
-                _sweep(partial_files(t.output))
+                _sweep(t)
         for p in plans:
             if p.job.key not in rows:
                 rows[p.job.key] = _row(p.job, "interrupted", reason=p.reason)
     finally:
-        signal.signal(signal.SIGTERM, old_term)
         if bars is not None:
             bars.close()
-        if pool is not None and not interrupted:
+        if own and pool is not None and not code:
             pool.close()
+        for p in plans:
+            _clean(p)
         shutil.rmtree(os.path.join(cfg.out_dir, WORK_DIR), ignore_errors=True)
         manifest.compact()
     ordered = [rows[j.key] for j in jobs if j.key in rows]
     wall = time.perf_counter() - t_start
     summary = {"engine": engine, "workers": pool.size if pool is not None else 0,
                "out_dir": cfg.out_dir, "started": started, "wall_s": wall,
-               "interrupted": interrupted}
+               "interrupted": bool(code)}
     pj, _ = write_report(cfg.out_dir, ordered, summary)
     failed = sum(r["status"] == "failed" for r in ordered)
     if not cfg.quiet:
         n = {s: sum(r["status"] == s for r in ordered) for s in ("done", "skipped", "failed")}
         print(f"jaxwarp: batch: {n['done']} done, {n['skipped']} skipped, {n['failed']} failed"
-              f"{', interrupted' if interrupted else ''} in {wall:.1f} s ({engine}); report {pj}",
+              f"{', interrupted' if code else ''} in {wall:.1f} s ({engine}); report {pj}",
               file=sys.stderr)
         for r in ordered:
             if r["status"] == "failed":
                 print(f"jaxwarp: failed: {r['input']}: {r['error']}", file=sys.stderr)
-    if interrupted:
-        return 130
+    if code:
+        return code
     return 1 if failed else 0
 
 
-def _drive(pool, plans: list[_Plan], manifest: Manifest, rows: dict, bars: _Bars) -> None:
+def _drive(pool, plans: list[_Plan], manifest: Manifest, rows: dict, bars: _Bars,
+           cfg: BatchConfig) -> None:
     """Feed the pool until every plan is finished."""
-    queue = deque((p, t) for p in plans for t in p.tasks)
-    idle: set[int] = set()
+    from ..cli._signals import check
+
+    queue = deque((p, t) for p in plans for t in p.stages[0])
+    idle: set[int] = set(getattr(pool, "ready", ()))
     running: dict[int, tuple[_Plan, Task]] = {}
-    left = {id(p): len(p.tasks) for p in plans}
-    failed_plans: set[int] = set()
+    left = {id(p): len(p.stages[0]) for p in plans}
 
     def finish(plan: _Plan, res: VideoResult) -> None:
         res.reason = plan.reason
@@ -335,33 +373,44 @@ def _drive(pool, plans: list[_Plan], manifest: Manifest, rows: dict, bars: _Bars
         manifest.record(plan.job, plan.sha256, plan.settings, plan.digest, d)
         rows[plan.job.key] = {**d, **_row(plan.job, res.status, reason=plan.reason)}
         bars.video_done()
+        _clean(plan)
 
-    def segment_done(plan: _Plan, res: VideoResult) -> None:
+    def fail(plan: _Plan, task: Task, res: VideoResult) -> None:
+        plan.failed = True
+        if task.kind != "video":
+            res.error = f"{task.kind} of segment {task.segment}: {res.error}" \
+                if task.segment is not None else f"{task.kind}: {res.error}"
+            res.output, res.segment = plan.job.output, None
+        finish(plan, res)
+
+    def task_done(plan: _Plan, task: Task, res: VideoResult) -> None:
         left[id(plan)] -= 1
-        if res.status != "done" and id(plan) not in failed_plans:
-            failed_plans.add(id(plan))
-            err = res.error if res.segment is None else f"segment {res.segment}: {res.error}"
-            res.error = err
-            res.output = plan.job.output
+        if plan.failed:
+            return
+        if res.status != "done":
+            fail(plan, task, res)
+            return
+        plan.results.setdefault(task.kind, []).append(res)
+        if left[id(plan)]:
+            return
+        nxt = _next_stage(plan)
+        if task.kind == "video":
             finish(plan, res)
-        if res.status == "done":
-            plan.results[res.segment if res.segment is not None else 0] = res
-        if left[id(plan)] == 0 and id(plan) not in failed_plans:
-            if len(plan.tasks) == 1 and plan.tasks[0].segment is None:
-                finish(plan, res)
-            else:
-                try:
-                    finish(plan, _join(plan))
-                except Exception as exc:  # noqa: BLE001 - one video's failure
-                    finish(plan, VideoResult(plan.job.key, plan.job.input, plan.job.output,
+        elif nxt:  # the next stage goes first: a split video finishes before new ones start
+            plan.stages.append(nxt)
+            left[id(plan)] = len(nxt)
+            queue.extendleft((plan, t) for t in reversed(nxt))
+        else:
+            try:
+                finish(plan, _join(plan, cfg))
+            except Exception as exc:  # noqa: BLE001 - one video's failure
+                fail(plan, task, VideoResult(plan.job.key, plan.job.input, plan.job.output,
                                              status="failed", error=f"joining the segments: "
                                              f"{' '.join(str(exc).split())}"))
-        if left[id(plan)] == 0 and id(plan) in failed_plans:
-            _sweep(r.output for r in plan.results.values())
-            _sweep(r.meshes for r in plan.results.values() if r.meshes)
 
     waiting = time.monotonic()  # since when no worker has been ready
     while queue or running:
+        check()  # a safe point for Ctrl-C and SIGTERM
         if idle or running:
             waiting = time.monotonic()
         elif time.monotonic() - waiting > START_TIMEOUT_S:
@@ -375,6 +424,9 @@ def _drive(pool, plans: list[_Plan], manifest: Manifest, rows: dict, bars: _Bars
             elif e.kind == "progress":
                 bars.frames(e.slot, e.done, e.total)
             elif e.kind in ("done", "died"):
+                idle.discard(e.slot)
+                if e.slot not in running:  # died between tasks: a new one reports ready
+                    continue
                 plan, task = running.pop(e.slot)
                 if e.kind == "done":
                     idle.add(e.slot)
@@ -383,11 +435,11 @@ def _drive(pool, plans: list[_Plan], manifest: Manifest, rows: dict, bars: _Bars
                     res = VideoResult(task.key, task.input, task.output, status="failed",
                                       error=f"{e.message} while correcting it",
                                       engine=pool.engine, segment=task.segment)
-                    _sweep(partial_files(task.output))
-                segment_done(plan, res)
+                    _sweep(task)
+                task_done(plan, task, res)
         while idle and queue:
             plan, task = queue.popleft()
-            if id(plan) in failed_plans:  # another segment failed: skip the rest
+            if plan.failed:  # another task of this video failed: skip the rest
                 left[id(plan)] -= 1
                 continue
             slot = min(idle)

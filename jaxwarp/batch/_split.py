@@ -1,0 +1,162 @@
+"""A long video shared among workers (`jaxwarp batch --split FRAMES`): the plan, and the join of
+the segments' per-frame records into the records of one video.
+
+Three stages, so that the mesh solve is the one a single worker makes:
+
+1. **Perceive**, in parallel: segment k owns frames [a_k, b_k). Its worker decodes from
+   a_k - W (W frames of warm-up, so that its trackers settle and its face tracks can be matched
+   to the segment before), perceives every frame through its `jaxwarp.Corrector`, and keeps the
+   compact record (`jaxwarp.energy.CompactFrame`, a few kB) of each frame it owns and the face
+   boxes of every frame it perceived. Perception is causal, so nothing after b_k is needed.
+2. **Solve**, once: the records are joined (`join_records`: the face track ids of each segment
+   are matched to the segment before in the warm-up frames they share, by box overlap, so that
+   the coherence term links a face across the seam) and solved as one video by
+   `jaxwarp.solve.MeshSolver` in full mode, exactly as `jaxwarp correct` solves it (on a long
+   video, block Gauss-Seidel sweeps with a coarse correction in time, converged to the joint
+   solve).
+3. **Render**, in parallel: each worker decodes its frames again, renders them with the joint
+   meshes and encodes its piece; the pieces are joined by copying their packets, with the
+   source's audio (`_join`).
+
+Then the only difference from one worker is perception at the segment starts: a tracker
+restarted W frames before a_k holds another state than one that has run from frame 0
+(`bench/batch.py --segments` measures what that does to the meshes).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Segment", "plan_segments", "match_tracks", "relabel", "join_records",
+           "MATCH_IOU"]
+
+Face = tuple  # (track_id, x0, y0, x1, y1)
+MATCH_IOU = 0.5  # the least mean box overlap of two tracks that are one face
+
+
+@dataclass(frozen=True)
+class Segment:
+    """Segment `index`: frames [perceive[0], emit[1]) are perceived, [emit) are its own (their
+    records are kept, and it renders them)."""
+
+    index: int
+    perceive: tuple[int, int]
+    emit: tuple[int, int]
+
+    @property
+    def warmup(self) -> int:
+        return self.emit[0] - self.perceive[0]
+
+
+def plan_segments(n: int, length: int, warmup: int) -> list[Segment]:
+    """Split n frames into segments of `length` frames, each perceived from `warmup` frames
+    before its first. A video not longer than 1.5 segments is one segment; a last piece shorter
+    than half a segment joins the one before."""
+    n, length, warmup = int(n), int(length), int(warmup)
+    if length <= 0:
+        raise ValueError(f"segment length must be > 0, got {length}")
+    if warmup < 0:
+        raise ValueError(f"warm-up must be >= 0, got {warmup}")
+    if n <= length * 3 // 2:
+        return [Segment(0, (0, n), (0, n))]
+    starts = list(range(0, n, length))
+    if n - starts[-1] < length // 2:
+        starts.pop()
+    ends = starts[1:] + [n]
+    return [Segment(k, (max(0, a - warmup), b), (a, b))
+            for k, (a, b) in enumerate(zip(starts, ends))]
+
+
+def _iou(a, b) -> float:
+    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    inter = ix * iy
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return inter / union if union > 0 else 0.0
+
+
+def match_tracks(prev: dict[int, list], cur: dict[int, list],
+                 min_iou: float = MATCH_IOU) -> dict[int, int]:
+    """Which track of `cur` is which track of `prev`: cur id -> prev id.
+
+    `prev` and `cur` map frame indices to that frame's faces `(track_id, x0, y0, x1, y1)`, as two
+    trackers saw the same frames. Two tracks are one face when their boxes' IoU, averaged over
+    the frames where both are present, is at least `min_iou`; the pairs are taken greedily, the
+    best first, each track at most once.
+    """
+    total: dict[tuple[int, int], float] = {}
+    count: dict[tuple[int, int], int] = {}
+    for f in sorted(set(prev) & set(cur)):
+        for p in prev[f]:
+            for c in cur[f]:
+                key = (int(c[0]), int(p[0]))
+                total[key] = total.get(key, 0.0) + _iou(p[1:5], c[1:5])
+                count[key] = count.get(key, 0) + 1
+    ranked = sorted(((total[k] / count[k], k) for k in total), key=lambda t: (-t[0], t[1]))
+    out: dict[int, int] = {}
+    taken: set[int] = set()
+    for score, (c, p) in ranked:
+        if score < min_iou:
+            break
+        if c not in out and p not in taken:
+            out[c] = p
+            taken.add(p)
+    return out
+
+
+def relabel(record, faces: list, ids: dict[int, int]):
+    """A frame's `CompactFrame` and faces with track ids renamed by `ids` (old -> new) and put in
+    the order of the new ids, as a tracker lists its faces (the order decides the face slots)."""
+    faces = sorted(((ids[int(f[0])], *f[1:]) for f in faces), key=lambda f: f[0])
+    new = np.array([ids[int(t)] for t in record.face_ids.tolist()], dtype=np.int64)
+    order = np.argsort(new, kind="stable")
+    record = dataclasses.replace(
+        record, face_ids=new[order], face_boxes=record.face_boxes[order],
+        face_weight=record.face_weight[order], face_centre=record.face_centre[order],
+        member_box=record.member_box[order], member=tuple(record.member[k] for k in order))
+    return record, faces
+
+
+def join_records(parts: list[dict]) -> tuple[list, list[list]]:
+    """The records and faces of the whole video from its segments' (in order).
+
+    Each part holds `emit` (a, b), `records` (its CompactFrames for frames a..b-1) and `faces`
+    (frame -> faces for every frame it perceived, its warm-up included). The first segment's
+    track ids are kept; each later segment's tracks take the ids of the tracks they match in the
+    frames it shares with the segment before (`match_tracks`), and new ids otherwise.
+    """
+    records: list = []
+    faces: list[list] = []
+    prev: dict[int, list] = {}
+    next_id = 0
+    for k, part in enumerate(parts):
+        a, b = part["emit"]
+        if len(part["records"]) != b - a:
+            raise ValueError(f"segment {k} holds {len(part['records'])} records for frames "
+                             f"{a}-{b - 1}")
+        if a != len(records):
+            raise ValueError(f"segment {k} starts at frame {a}, not {len(records)}")
+        seen = {int(f[0]) for fs in part["faces"].values() for f in fs}
+        if k == 0:
+            ids = {t: t for t in seen}
+        else:
+            matched = match_tracks(prev, part["faces"])
+            ids = {}
+            for t in sorted(seen):
+                if t in matched:
+                    ids[t] = matched[t]
+                else:
+                    ids[t] = next_id
+                    next_id += 1
+        next_id = max([next_id, *(v + 1 for v in ids.values())])
+        prev = {}
+        for i, rec in enumerate(part["records"]):
+            f = a + i
+            rec, fs = relabel(rec, part["faces"].get(f, []), ids)
+            records.append(rec)
+            faces.append(fs)
+            prev[f] = fs
+    return records, faces
