@@ -10,7 +10,7 @@ import av
 import numpy as np
 import pytest
 
-from batch_clips import SMALL, broken_clip, use_compile_cache
+from batch_clips import SMALL, batch, broken_clip, pool  # noqa: F401 (fixture)
 from jaxwarp.cli import main
 
 
@@ -28,15 +28,12 @@ def _audio_only(path):
     return str(path)
 
 
-def test_missing_unreadable_and_videoless_inputs_are_lines_of_the_report(tmp_path, request,
-                                                                         monkeypatch, capsys):
-    use_compile_cache(request, monkeypatch)
+def test_missing_unreadable_and_videoless_inputs_are_lines_of_the_report(pool, tmp_path):  # noqa: F811
     gone = str(tmp_path / "gone.mp4")
     bad = broken_clip(tmp_path / "bad.mp4")
     song = _audio_only(tmp_path / "song.mp4")
     out = tmp_path / "out"
-    assert main(["batch", gone, bad, song, "--out-dir", str(out), "--workers", "1"]
-                + SMALL) == 1
+    assert batch([gone, bad, song, "--out-dir", str(out)] + SMALL, pool) == 1
     rows = {r["input"]: r for r in json.loads((out / "report.json").read_text())["rows"]}
     assert [rows[p]["status"] for p in (gone, bad, song)] == ["failed"] * 3
     assert rows[gone]["error"] == f"cannot read {gone}: no such file"

@@ -9,7 +9,7 @@ import sys
 import time
 
 import jaxwarp
-from batch_clips import SMALL, face_clip, use_compile_cache
+from batch_clips import CACHE_ENV, SMALL, cache_dir, face_clip
 from jaxwarp import video as V
 
 
@@ -18,23 +18,28 @@ def _partials(folder):
             if ".partial-" in f or f.endswith(".tmp")]
 
 
-def test_ctrl_c_leaves_no_partial_files(tmp_path, request, monkeypatch):
-    use_compile_cache(request, monkeypatch)
+def test_ctrl_c_leaves_no_partial_files(tmp_path, request):
     d = tmp_path / "card"
     d.mkdir()
-    for k in range(3):
-        face_clip(d / f"v{k}.mp4", frames=24, seed=k)
+    for k in range(4):
+        face_clip(d / f"v{k}.mp4", seed=k)
     out = tmp_path / "out"
-    env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(jaxwarp.__file__)))
-    # A new session, so that the signal goes to the batch and its workers as Ctrl-C's does.
-    p = subprocess.Popen([sys.executable, "-m", "jaxwarp", "batch", str(d), "--out-dir", str(out),
-                          "--workers", "2"] + SMALL, env=env, start_new_session=True,
+    env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(jaxwarp.__file__)),
+               **{CACHE_ENV: cache_dir(request.config)})
+    # A new session, so that the signal goes to the batch and its worker as Ctrl-C's does.
+    p = subprocess.Popen([sys.executable, "-m", "jaxwarp", "batch", str(d), "--out-dir",
+                          str(out), "--workers", "1"] + SMALL, env=env, start_new_session=True,
                          stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 240
-        while not _partials(out) and time.monotonic() < deadline and p.poll() is None:
-            time.sleep(0.05)
-        assert _partials(out), "no video was in flight"
+        deadline = time.monotonic() + 120  # one video done and the next in flight
+
+        def ready():
+            return _partials(out) and any(f.endswith(".mp4") and not f.startswith(".")
+                                          for f in os.listdir(out))
+
+        while not ready() and time.monotonic() < deadline and p.poll() is None:
+            time.sleep(0.01)
+        assert ready(), "no video was in flight after one was done"
         os.killpg(p.pid, signal.SIGINT)
         _, err = p.communicate(timeout=60)
     finally:
@@ -44,12 +49,11 @@ def test_ctrl_c_leaves_no_partial_files(tmp_path, request, monkeypatch):
     assert _partials(out) == []
     left = sorted(os.listdir(out))
     assert ".jaxwarp-batch" not in left
-    manifest = json.loads((out / "manifest.json").read_text())["entries"] \
-        if (out / "manifest.json").exists() else {}
-    videos = [f for f in left if f.endswith(".mp4")]
+    manifest = json.loads((out / "manifest.json").read_text())["entries"]
+    videos = [f for f in left if f.endswith(".mp4") and not f.startswith(".")]
     assert sorted(videos) == sorted(k for k, e in manifest.items() if e["status"] == "done")
     for v in videos:
-        assert V.probe(str(out / v), exact_count=True).frame_count == 24
+        assert V.probe(str(out / v), exact_count=True).frame_count == 8
     rows = json.loads((out / "report.json").read_text())["rows"]
     assert "interrupted" in {r["status"] for r in rows}
-    assert len(videos) < 3
+    assert 1 <= len(videos) < 4

@@ -6,13 +6,14 @@ import json
 
 import numpy as np
 
-from jaxwarp.batch import COLUMNS, face_displacement, write_report
+from jaxwarp.batch import COLUMNS, write_report
+from jaxwarp.batch._tally import face_displacement
 from jaxwarp.projection import uniform_grid
 
 
 def test_face_displacement_of_a_constant_shift_is_its_length():
-    mesh = uniform_grid(10, 10, 2, 2) + np.array([3.0, 4.0])
-    total, count = face_displacement(mesh, 10, 10, [(0, 2.0, 2.0, 6.0, 8.0)])
+    grid = uniform_grid(10, 10, 2, 2)
+    total, count = face_displacement(grid + np.array([3.0, 4.0]), grid, [(0, 2.0, 2.0, 6.0, 8.0)])
     assert count == 25 and total / count == 5.0
 
 
@@ -22,11 +23,11 @@ def test_face_displacement_is_bilinear_between_vertices():
     grid = uniform_grid(10, 10, 2, 2)
     mesh = grid.copy()
     mesh[:, 1, 0] += 2.0
-    total, count = face_displacement(mesh, 10, 10, [(7, 0.0, 0.0, 10.0, 10.0)])
+    total, count = face_displacement(mesh, grid, [(7, 0.0, 0.0, 10.0, 10.0)])
     assert np.isclose(total / count, 1.0)
-    two = face_displacement(mesh, 10, 10, [(7, 0.0, 0.0, 10.0, 10.0), (8, 0.0, 0.0, 5.0, 5.0)])
+    two = face_displacement(mesh, grid, [(7, 0.0, 0.0, 10.0, 10.0), (8, 0.0, 0.0, 5.0, 5.0)])
     assert two[1] == 50 and np.isclose(two[0], total + 25 * 0.5)  # second box: x = 0.5 .. 4.5
-    assert face_displacement(mesh, 10, 10, []) == (0.0, 0)
+    assert face_displacement(mesh, grid, []) == (0.0, 0)
 
 
 def test_report_json_and_csv_hold_one_row_per_video(tmp_path):

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass
 
+from ._files import atomic_file
 from ._jobs import Job, content_hash
 
 __all__ = ["Manifest", "Decision", "MANIFEST_NAME"]
@@ -35,27 +35,10 @@ class Decision:
 
 
 def write_json_atomic(path: str, obj) -> None:
-    """Write JSON to a temporary file beside `path` and rename it onto `path`."""
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".tmp", dir=d)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(obj, fh, indent=1, sort_keys=True, default=str)
-            fh.write("\n")
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.remove(tmp)
-        except OSError:
-            pass
-        raise
-
-
-def _umask() -> int:
-    m = os.umask(0)
-    os.umask(m)
-    return m
+    """Write JSON to `path` atomically (`atomic_file`)."""
+    with atomic_file(path) as fh:
+        json.dump(obj, fh, indent=1, sort_keys=True, default=str)
+        fh.write("\n")
 
 
 class Manifest:

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import csv
 import os
-import tempfile
 
-from ._manifest import _umask, write_json_atomic
+from ._files import atomic_file
+from ._manifest import write_json_atomic
 
 __all__ = ["COLUMNS", "write_report", "REPORT_JSON", "REPORT_CSV"]
 
@@ -44,19 +44,9 @@ def write_report(out_dir: str, rows: list[dict], summary: dict) -> tuple[str, st
     pj = os.path.join(out_dir, REPORT_JSON)
     write_json_atomic(pj, {**summary, "videos": counts, "rows": rows})
     pc = os.path.join(out_dir, REPORT_CSV)
-    fd, tmp = tempfile.mkstemp(prefix=f".{REPORT_CSV}.", suffix=".tmp", dir=out_dir)
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(COLUMNS)
-            for r in rows:
-                w.writerow([_cell(r[c]) for c in COLUMNS])
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, pc)
-    except BaseException:
-        try:
-            os.remove(tmp)
-        except OSError:
-            pass
-        raise
+    with atomic_file(pc, newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(COLUMNS)
+        for r in rows:
+            w.writerow([_cell(r[c]) for c in COLUMNS])
     return pj, pc

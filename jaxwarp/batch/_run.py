@@ -13,7 +13,6 @@ import datetime
 import os
 import shutil
 import sys
-import tempfile
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -59,15 +58,15 @@ class BatchConfig:
 
 def check_out_dir(path: str) -> str:
     """Create DIR and prove it writable, or raise `BatchError` (before any work starts)."""
+    from .. import video as V
+
     path = os.path.abspath(path)
     try:
         os.makedirs(path, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".jaxwarp-write-test-", dir=path)
-        os.close(fd)
-        os.remove(probe)
-    except OSError as exc:
-        raise BatchError(f"cannot write to the output folder {path}: "
-                         f"{exc.strerror or exc}") from None
+        os.remove(V.partial_path(os.path.join(path, "write-test")))
+    except (OSError, V.VideoError) as exc:
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise BatchError(f"cannot write to the output folder {path}: {why}") from None
     return path
 
 

@@ -5,13 +5,13 @@ worker sees (a cluster's shared storage)."""
 
 from __future__ import annotations
 
-import os
 import pickle
 from typing import Callable
 
 import numpy as np
 
 from ..pipeline import Observer
+from ._files import atomic_file
 from ._worker import Task, VideoResult, Worker, task_args
 
 __all__ = ["perceive", "solve", "render", "Records"]
@@ -78,10 +78,8 @@ def _frames(src, lo: int, hi: int, what: str):
 
 
 def _save(path: str, obj) -> None:
-    tmp = f"{path}.{os.getpid()}.tmp"
-    with open(tmp, "wb") as fh:
+    with atomic_file(path, "wb") as fh:
         pickle.dump(obj, fh, protocol=pickle.HIGHEST_PROTOCOL)
-    os.replace(tmp, path)
 
 
 def perceive(worker: Worker, task: Task, progress: Progress) -> VideoResult:
@@ -133,9 +131,8 @@ def solve(worker: Worker, task: Task, progress: Progress) -> VideoResult:
         if progress is not None:
             progress(e.index + 1, n)
     st = solver.stats
-    tmp = f"{task.output}.{os.getpid()}.tmp.npy"
-    np.save(tmp, meshes)
-    os.replace(tmp, task.output)
+    with atomic_file(task.output, "wb") as fh:
+        np.save(fh, meshes)
     return VideoResult(
         task.key, task.input, task.output, frames_in=n,
         faces_seen=len({int(f[0]) for fs in faces for f in fs}),

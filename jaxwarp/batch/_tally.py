@@ -83,21 +83,11 @@ class Tally(Observer):
 
 
 def save_meshes(path: str, meshes) -> str:
-    """Save meshes (n, rows, cols, 2) as one float32 .npy, atomically (a partial file beside it,
-    `jaxwarp.video.partial_path`, renamed when complete)."""
-    from .. import video as V
+    """Save meshes (n, rows, cols, 2) as one float32 .npy, atomically (`atomic_file`)."""
+    from ._files import atomic_file
 
     arr = np.asarray(meshes, np.float32) if len(meshes) else np.zeros((0, 0, 0, 2), np.float32)
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    tmp = V.partial_path(path)
-    try:
-        with open(tmp, "wb") as fh:
-            np.save(fh, arr)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.remove(tmp)
-        except OSError:
-            pass
-        raise
+    with atomic_file(path, "wb") as fh:
+        np.save(fh, arr)
     return path
