@@ -1,23 +1,33 @@
 """`jaxwarp batch` throughput: short clips with 1 and 2 local workers and with Ray (a local
 instance), as videos per minute and the scaling against one local worker; and, with
-`--segments`, how close a long video split across workers comes to one worker's meshes.
+`--segments`, how close a long video split across workers comes to one worker's meshes, and why.
 
-Each configuration is the real command (`python -m jaxwarp batch ...` in a subprocess, worker
-start-up included), after one untimed run that fills the persistent compile cache, so every
-configuration starts its workers from a warm cache, as a user's second batch does. Rounds are
-interleaved (1, 2, Ray, 1, 2, Ray, ...) so that a change in the machine's load hits all of them;
-the table gives the median per configuration and `uptime`'s load around the runs.
+Throughput: each configuration is the real command (`python -m jaxwarp batch ...` in a
+subprocess, worker start-up included), after one untimed run that fills the persistent
+compilation cache, so every configuration starts its workers from a warm cache, as a user's
+second batch does. Rounds are interleaved (1, 2, Ray, 1, 2, Ray, ...) so that a change in the
+machine's load hits all of them; the table gives the median per configuration and `uptime`'s
+load around the runs.
+
+Segments: one worker (`jaxwarp batch CLIP`) against `--split` on 2 workers for each warm-up,
+both the real command. Then, in this process and through the same worker code, what differs:
+the split's perception (faces and lines per frame, against perceiving the whole video at once)
+and what each difference does to the meshes (the joint solve of the split's faces with the
+whole video's lines, and the other way round). The joint solve of the whole video's own
+records is compared with the one-worker run too: it shows that the split's solve is exact.
 
     python -m bench.batch                                          # 8 clips, 48 frames, 320x240
     python -m bench.batch --clips 8 --frames 48 --size 320x240 --rounds 2 --results bench/results/batch.md
-    python -m bench.batch --segments --frames 384 --split 128 --warmups 64 128 256
+    python -m bench.batch --segments --frames 256 --split 64 --warmups 16 32 64
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
+import pickle
 import resource
 import shutil
 import statistics
@@ -78,7 +88,7 @@ def batch(inputs, out: str, extra: list[str], env) -> tuple[float, dict, float]:
 
 
 def _env(cache: str) -> dict:
-    return dict(os.environ, PYTHONPATH=ROOT, JAX_COMPILATION_CACHE_DIR=cache)
+    return dict(os.environ, PYTHONPATH=ROOT, JAXWARP_CACHE_DIR=cache)
 
 
 def throughput(args, work: str, env) -> list[str]:
@@ -116,28 +126,142 @@ def throughput(args, work: str, env) -> list[str]:
     return lines
 
 
+# -- the split of one long video --------------------------------------------------------------
+
+
+def _options() -> dict:
+    """The correction options `jaxwarp batch` gives its workers for SETTINGS."""
+    from jaxwarp.batch._command import BATCH_KEYS
+    from jaxwarp.cli import build_parser
+
+    a = build_parser().parse_args(["batch", "x", "--out-dir", "x", *SETTINGS])
+    return {k: v for k, v in vars(a).items() if k not in BATCH_KEYS}
+
+
+def _perceive(worker, clip: str, work: str, name: str, lo: int, a: int, b: int) -> dict:
+    from jaxwarp.batch import Task
+
+    out = os.path.join(work, f"{name}.pkl")
+    r = worker.run(Task("perceive", name, clip, out, _options(), frames=(lo, b), keep=(a, b)))
+    if r.status != "done":
+        raise SystemExit(f"perceive {name}: {r.error}")
+    with open(out, "rb") as fh:
+        return pickle.load(fh)
+
+
+def _solve(worker, clip: str, work: str, name: str, cfg, records, faces) -> np.ndarray:
+    """The split's solve stage on these records (one part holding the whole video)."""
+    from jaxwarp.batch import Task
+
+    part = os.path.join(work, f"{name}.part.pkl")
+    with open(part, "wb") as fh:
+        pickle.dump({"cfg": cfg, "emit": (0, len(records)), "records": records,
+                     "faces": dict(enumerate(faces))}, fh)
+    out = os.path.join(work, f"{name}.meshes.npy")
+    r = worker.run(Task("solve", name, clip, out, _options(), parts=(part,)))
+    if r.status != "done":
+        raise SystemExit(f"solve {name}: {r.error}")
+    return np.load(out)
+
+
+def _diff(m: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
+    d = np.linalg.norm(m.astype(np.float64) - ref, axis=-1).max(axis=(1, 2))
+    return float(d.max()), float(np.percentile(d, 99))
+
+
+def _same_lines(x: np.ndarray, y: np.ndarray) -> bool:
+    return x.shape == y.shape and bool(np.allclose(x, y, atol=1e-3))
+
+
+def _canonical(faces: list[list]) -> list[list]:
+    """Faces with track ids renumbered by first appearance (two runs' trackers count from
+    different numbers; which face is which is what matters)."""
+    rank: dict = {}
+    out = []
+    for fs in faces:
+        for f in fs:
+            rank.setdefault(f[0], len(rank))
+        out.append([(rank[f[0]], *f[1:]) for f in fs])
+    return out
+
+
+def _box_change(fa: list, fb: list) -> float:
+    """The largest box-coordinate difference of the faces two runs give a frame (inf: other
+    tracks)."""
+    if sorted(f[0] for f in fa) != sorted(f[0] for f in fb):
+        return float("inf")
+    a, b = dict((f[0], f[1:]) for f in fa), dict((f[0], f[1:]) for f in fb)
+    return max([float(np.abs(np.subtract(a[k], b[k])).max()) for k in a], default=0.0)
+
+
 def segments(args, work: str, env) -> list[str]:
     """One long clip: one worker against --split across 2 workers for each warm-up."""
+    from jaxwarp.batch import Worker, join_records, plan_segments
+    from jaxwarp.batch._split import detection_period
+
     clip = make_clips(os.path.join(work, "clips"), 1, args.frames, *args.size)[0]
+    name = os.path.basename(clip)
     out1 = os.path.join(work, "one")
+    batch([clip], out1, ["--workers", "1"], env)  # untimed: fills the compilation cache
     wall1, _, _ = batch([clip], out1, ["--workers", "1", "--save-meshes"], env)
-    ref = np.load(os.path.join(out1, os.path.basename(clip) + ".meshes.npy"))
+    ref = np.load(os.path.join(out1, name + ".meshes.npy")).astype(np.float64)
     w_, h_ = args.size
-    lines = [f"`python -m bench.batch --segments --frames {args.frames} --size {w_}x{h_} "
-             f"--split {args.split} --warmups {' '.join(map(str, args.warmups))}` (one face "
-             f"crossing, wall lines, CLI defaults; commit {git_commit()}; load {load()})", "",
-             "| workers | split | warm-up | max vertex difference (px) | p99 per frame (px) | "
-             "wall (s) |", "|---|---|---|---|---|---|",
-             f"| 1 | - | - | 0 | 0 | {wall1:.1f} |"]
+    head = (f"`python -m bench.batch --segments --frames {args.frames} --size {w_}x{h_} "
+            f"--split {args.split} --warmups {' '.join(map(str, args.warmups))}` (one face "
+            f"crossing a wall of lines, CLI defaults: full mode, default preset; commit "
+            f"{git_commit()}; load {load()} at the start)")
+    lines = [head, "", "| workers | split | warm-up | segments | max vertex difference (px) | "
+             "p99 per frame (px) | wall (s) |", "|---|---|---|---|---|---|---|",
+             f"| 1 | - | - | 1 | 0 | 0 | {wall1:.1f} |"]
+    splits = {}
     for warm in args.warmups:
         out = os.path.join(work, f"split{warm}")
         wall, rep, _ = batch([clip], out, ["--workers", "2", "--split", str(args.split),
                                            "--split-warmup", str(warm), "--save-meshes"], env)
-        m = np.load(os.path.join(out, os.path.basename(clip) + ".meshes.npy"))
-        d = np.linalg.norm(m - ref, axis=-1).max(axis=(1, 2))
-        lines.append(f"| 2 | {args.split} | {warm} | {d.max():.4f} | "
-                     f"{np.percentile(d, 99):.4f} | {wall:.1f} |")
-        print(lines[-1], f"(segments {rep['rows'][0]['segments']}, load {load()})", flush=True)
+        splits[warm] = np.load(os.path.join(out, name + ".meshes.npy"))
+        mx, p99 = _diff(splits[warm], ref)
+        lines.append(f"| 2 | {args.split} | {warm} | {rep['rows'][0]['segments']} | {mx:.4f} | "
+                     f"{p99:.4f} | {wall:.1f} |")
+        print(lines[-1], f"(load {load()})", flush=True)
+
+    # why: perception at the segment starts, and what each part of it does to the meshes
+    worker = Worker("bench", "inline")
+    whole = _perceive(worker, clip, work, "whole", 0, 0, args.frames)
+    cfg, n = whole["cfg"], args.frames
+    rec_w = whole["records"]
+    faces_w = [whole["faces"][f] for f in range(n)]
+    own = _solve(worker, clip, work, "own", cfg, rec_w, faces_w)
+    mx, _ = _diff(own, ref)
+    lines += ["", f"The split's joint solve of the whole video's own records against the "
+              f"one-worker run: {mx:.2g} px (the solve is the same; the one-worker meshes were "
+              f"saved as float32).", "",
+              "| warm-up | frames whose faces differ (tracks / boxes) | largest box change (px) "
+              "| frames whose lines differ | lines at the segment starts (one worker / split) | "
+              "max diff, split faces + one worker's lines (px) | max diff, one worker's faces "
+              "+ split lines (px) | max diff, both split (px) |",
+              "|---|---|---|---|---|---|---|---|"]
+    for warm in args.warmups:
+        segs = plan_segments(n, args.split, warm, detection_period())
+        parts = [_perceive(worker, clip, work, f"w{warm}s{s.index}", s.perceive[0], *s.emit)
+                 for s in segs]
+        rec_s, faces_s = join_records(parts)
+        fw, fs = _canonical(faces_w), _canonical(faces_s)
+        moved = [_box_change(a, b) for a, b in zip(fw, fs)]
+        tracks = sum(m == float("inf") for m in moved)
+        boxes = sum(0 < m < float("inf") for m in moved)
+        big = max([m for m in moved if m < float("inf")], default=0.0)
+        lined = sum(not _same_lines(a.lines, b.lines) for a, b in zip(rec_w, rec_s))
+        starts = "; ".join(f"{len(rec_w[s.emit[0]].lines)} / {len(rec_s[s.emit[0]].lines)}"
+                           for s in segs[1:])
+        mixed_a = [dataclasses.replace(s, lines=w.lines) for s, w in zip(rec_s, rec_w)]
+        mixed_b = [dataclasses.replace(w, lines=s.lines) for s, w in zip(rec_s, rec_w)]
+        da, _ = _diff(_solve(worker, clip, work, f"a{warm}", cfg, mixed_a, faces_s), ref)
+        db, _ = _diff(_solve(worker, clip, work, f"b{warm}", cfg, mixed_b, faces_w), ref)
+        ds, _ = _diff(splits[warm], ref)
+        lines.append(f"| {warm} | {tracks} / {boxes} | {big:.2f} | {lined} | {starts} | "
+                     f"{da:.4f} | {db:.4f} | {ds:.4f} |")
+        print(lines[-1], f"(load {load()})", flush=True)
+    lines.append(f"\n{n} frames; load {load()} at the end.")
     return lines
 
 
@@ -152,13 +276,15 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--segments", action="store_true",
                     help="measure the split of one long video instead of throughput")
-    ap.add_argument("--split", type=int, default=128)
-    ap.add_argument("--warmups", type=int, nargs="+", default=[64, 128, 256])
+    ap.add_argument("--split", type=int, default=64)
+    ap.add_argument("--warmups", type=int, nargs="+", default=[16, 32, 64])
     ap.add_argument("--results", help="also write the table to this markdown file")
     args = ap.parse_args(argv)
     work = tempfile.mkdtemp(prefix="jaxwarp-bench-batch-")
     try:
         env = _env(os.path.join(work, "jax-cache"))
+        if args.segments:
+            os.environ["JAXWARP_CACHE_DIR"] = env["JAXWARP_CACHE_DIR"]  # the in-process solves
         lines = segments(args, work, env) if args.segments else throughput(args, work, env)
     finally:
         shutil.rmtree(work, ignore_errors=True)

@@ -62,3 +62,14 @@ def test_join_gives_a_face_one_id_across_segments_and_a_new_face_a_new_id():
     assert faces[3] == [(0, *a[1:]), (1, *b[1:])]
     with pytest.raises(ValueError, match="starts at frame 3"):
         join_records([seg0, dict(seg1, emit=(3, 5))])
+
+
+def test_a_segment_starts_perceiving_where_the_detectors_run_on_the_same_frames():
+    from jaxwarp.batch._split import detection_period
+    from jaxwarp.perception import FaceTracker, LineTracker
+
+    assert detection_period() == 24  # faces every 8 frames, lines every 3: both every 24
+    assert (FaceTracker().detect_every, LineTracker().detect_every) == (8, 3)
+    segs = plan_segments(200, 50, 10, phase=24)
+    assert [s.perceive for s in segs] == [(0, 50), (24, 100), (72, 150), (120, 200)]
+    assert all(s.warmup >= 10 for s in segs[1:])

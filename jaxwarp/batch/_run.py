@@ -144,13 +144,13 @@ def _plan_job(job: Job, options: dict, cfg: BatchConfig, d, settings, digest) ->
     if cfg.split <= 0 or _split_note(opts):
         return plan
     from .. import video as V
-    from ._split import plan_segments
+    from ._split import detection_period, plan_segments
 
     try:
         n = V.probe(job.input).frame_count
     except V.VideoError:
         return plan  # the worker reports it
-    segs = plan_segments(n, cfg.split, cfg.warmup)
+    segs = plan_segments(n, cfg.split, cfg.warmup, detection_period())
     if len(segs) == 1:
         return plan
     work = os.path.join(cfg.out_dir, WORK_DIR)

@@ -5,7 +5,8 @@ Three stages, so that the mesh solve is the one a single worker makes:
 
 1. **Perceive**, in parallel: segment k owns frames [a_k, b_k). Its worker decodes from
    a_k - W (W frames of warm-up, so that its trackers settle and its face tracks can be matched
-   to the segment before), perceives every frame through its `jaxwarp.Corrector`, and keeps the
+   to the segment before; rounded back to where the detectors run on the frames a single
+   worker runs them on, `detection_period`), perceives every frame through its `jaxwarp.Corrector`, and keeps the
    compact record (`jaxwarp.energy.CompactFrame`, a few kB) of each frame it owns and the face
    boxes of every frame it perceived. Perception is causal, so nothing after b_k is needed.
 2. **Solve**, once: the records are joined (`join_records`: the face track ids of each segment
@@ -26,12 +27,13 @@ restarted W frames before a_k holds another state than one that has run from fra
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Segment", "plan_segments", "match_tracks", "relabel", "join_records",
-           "MATCH_IOU"]
+__all__ = ["Segment", "plan_segments", "detection_period", "match_tracks", "relabel",
+           "join_records", "MATCH_IOU"]
 
 Face = tuple  # (track_id, x0, y0, x1, y1)
 MATCH_IOU = 0.5  # the least mean box overlap of two tracks that are one face
@@ -51,22 +53,37 @@ class Segment:
         return self.emit[0] - self.perceive[0]
 
 
-def plan_segments(n: int, length: int, warmup: int) -> list[Segment]:
-    """Split n frames into segments of `length` frames, each perceived from `warmup` frames
-    before its first. A video not longer than 1.5 segments is one segment; a last piece shorter
-    than half a segment joins the one before."""
-    n, length, warmup = int(n), int(length), int(warmup)
+def detection_period() -> int:
+    """The frames after which perception's detection schedule repeats: the least common
+    multiple of the face and line trackers' detection intervals (the defaults `Perception()`
+    uses). A segment whose perception starts on a multiple of it runs its detectors on the
+    frames a single worker runs them on."""
+    from ..perception import FaceTracker, LineTracker
+
+    every = [{f.name: f.default for f in dataclasses.fields(c)}["detect_every"]
+             for c in (FaceTracker, LineTracker)]
+    return math.lcm(*(int(e) for e in every))
+
+
+def plan_segments(n: int, length: int, warmup: int, phase: int = 1) -> list[Segment]:
+    """Split n frames into segments of `length` frames, each perceived from at least `warmup`
+    frames before its first, the start rounded down to a multiple of `phase` (see
+    `detection_period`). A video not longer than 1.5 segments is one segment; a last piece
+    shorter than half a segment joins the one before."""
+    n, length, warmup, phase = int(n), int(length), int(warmup), int(phase)
     if length <= 0:
         raise ValueError(f"segment length must be > 0, got {length}")
     if warmup < 0:
         raise ValueError(f"warm-up must be >= 0, got {warmup}")
+    if phase < 1:
+        raise ValueError(f"phase must be >= 1, got {phase}")
     if n <= length * 3 // 2:
         return [Segment(0, (0, n), (0, n))]
     starts = list(range(0, n, length))
     if n - starts[-1] < length // 2:
         starts.pop()
     ends = starts[1:] + [n]
-    return [Segment(k, (max(0, a - warmup), b), (a, b))
+    return [Segment(k, (max(0, (a - warmup) // phase * phase), b), (a, b))
             for k, (a, b) in enumerate(zip(starts, ends))]
 
 
