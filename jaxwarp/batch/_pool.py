@@ -121,7 +121,7 @@ def _worker_signals():
     return Quiet(restore=False)
 
 
-def _local_main(slot: int, cores, tasks, events) -> None:
+def _local_main(slot: int, cores, share: int, tasks, events) -> None:
     """A local worker process: pin to its cores, start a `Worker`, run tasks until None. An
     interrupted task removes its partial output; the process then ends at once."""
     try:
@@ -129,7 +129,7 @@ def _local_main(slot: int, cores, tasks, events) -> None:
             if cores:
                 os.sched_setaffinity(0, cores)  # before JAX and onnxruntime size their pools
             try:
-                w = Worker(f"local/{slot}", "local")
+                w = Worker(f"local/{slot}", "local", len(cores) if cores else share)
             except Exception as exc:  # models missing, JAX broken: the batch cannot run
                 events.put(Event("broken", slot, message=f"{type(exc).__name__}: {exc}"))
                 return
@@ -175,7 +175,7 @@ class LocalPool:
     def _start(self, slot: int) -> None:
         q = self._ctx.Queue()
         p = self._ctx.Process(target=_local_main, name=f"jaxwarp-batch-{slot}",
-                              args=(slot, self._cores[slot], q, self._events),
+                              args=(slot, self._cores[slot], self._threads, q, self._events),
                               daemon=True)
         with _thread_env(self._threads):
             p.start()

@@ -98,11 +98,11 @@ class _RayWorker:
     """A `Worker` as a Ray actor. A task cancelled by the scheduler stops at the next frame
     (removing its partial output)."""
 
-    def __init__(self, slot: int, board, cores):
+    def __init__(self, slot: int, board, cores, share: int):
         if cores:
             os.sched_setaffinity(0, cores)
         self.slot, self.board = slot, board
-        self.worker = Worker(f"ray/{slot}", "ray")
+        self.worker = Worker(f"ray/{slot}", "ray", len(cores) if cores else share)
 
     def name(self) -> str:
         return self.worker.name
@@ -163,7 +163,7 @@ class RayPool:
 
     def _start(self, slot: int) -> None:
         a = self._cls.options(**self._per, max_restarts=0).remote(
-            slot, self._board, self._cores[slot])
+            slot, self._board, self._cores[slot], int(self._per["num_cpus"]))
         self._actors[slot] = a
         self._starting[a.name.remote()] = slot
 

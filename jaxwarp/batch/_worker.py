@@ -126,15 +126,22 @@ class Worker:
     """One batch worker; `run(task)` never raises for a task's own failure (it becomes a failed
     result with its reason), only for an interruption."""
 
-    def __init__(self, name: str, engine: str):
+    def __init__(self, name: str, engine: str, cores: int | None = None):
         configure_process()
         import numpy as np
 
+        from .._stages import limit_threads
         from ..perception import Perception
 
         self.name = f"{name}@{socket.gethostname()}:{os.getpid()}"
         self.engine = engine
         self._correctors: dict = {}
+        # `cores`: this worker's share of the machine (None: the cores it may run on). The
+        # staged loop gives OpenCV and onnxruntime half of it beside the solve, as `jaxwarp
+        # correct` gives them half the machine's; capped now, so the sessions below fit it.
+        share = cores or len(os.sched_getaffinity(0))
+        self.threads = max(1, int(share) // 2)
+        limit_threads(self.threads)
         # the detector's and segmenter's sessions are made once per process: load them now, not
         # in the first video
         Perception().process(np.zeros((64, 64, 3), np.uint8))
@@ -209,7 +216,7 @@ class Worker:
         focal_at, _ = focal_schedule(args, src, und)
         tally = Tally(src.n, progress, keep_meshes=task.meshes is not None)
         c = self.corrector(args, src.n or None, [tally, Checkpoints()])
-        correct_one(c, src, args.output, args, und, focal_at)
+        correct_one(c, src, args.output, args, und, focal_at, threads=self.threads)
         st = c.stats
         meshes = save_meshes(task.meshes, tally.meshes) if task.meshes else None
         return VideoResult(

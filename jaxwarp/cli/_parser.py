@@ -138,6 +138,11 @@ def add_correction_flags(c, *, batch: bool = False) -> None:
     o.add_argument("--x264-preset", default="medium", help="x264/x265 speed preset")
     o.add_argument("--no-audio", action="store_true", help="drop the audio")
     o.add_argument("-q", "--quiet", action="store_true", help="no progress bar or messages")
+    if batch:
+        c.set_defaults(timings=False)  # the report gives each video's times
+    else:
+        o.add_argument("--timings", action="store_true", help="at the end, print each stage's "
+                       "time per frame and the frames per second")
 
 
 def _correct_parser(sub) -> None:
