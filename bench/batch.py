@@ -1,11 +1,13 @@
-"""`jaxwarp batch` throughput: short clips with 1 and 2 local workers and with Ray (a local
-instance), as videos per minute and the scaling against one local worker; and, with
+"""`jaxwarp batch` throughput: short clips with `jaxwarp correct` once per clip in turn, 1 and 2
+local workers and Ray (a local instance), as videos per minute and the scaling against one
+local worker; and, with
 `--segments`, how close a long video split across workers comes to one worker's meshes, and why.
 
 Throughput: each configuration is the real command (`python -m jaxwarp batch ...` in a
 subprocess, worker start-up included), after one untimed run that fills the persistent
 compilation cache, so every configuration starts its workers from a warm cache, as a user's
-second batch does. Rounds are interleaved (1, 2, Ray, 1, 2, Ray, ...) so that a change in the
+second batch does (`jaxwarp correct` uses the same cache). Rounds are interleaved (correct, 1,
+2, Ray, correct, 1, ...) so that a change in the
 machine's load hits all of them; the table gives the median per configuration and `uptime`'s
 load around the runs.
 
@@ -87,6 +89,24 @@ def batch(inputs, out: str, extra: list[str], env) -> tuple[float, dict, float]:
         return wall, json.load(fh), cpu
 
 
+def correct_each(inputs, out: str, env) -> tuple[float, dict, float]:
+    """`jaxwarp correct` once per clip, one after the other (what a user without batch does:
+    every call starts, loads the models and the compiled solves again); like `batch`."""
+    shutil.rmtree(out, ignore_errors=True)
+    os.makedirs(out)
+    c0, t0 = _cpu(), time.perf_counter()
+    rows = []
+    for clip in inputs:
+        cmd = [sys.executable, "-m", "jaxwarp", "correct", clip,
+               os.path.join(out, os.path.basename(clip)), *SETTINGS]
+        t = time.perf_counter()
+        p = subprocess.run(cmd, env=env, capture_output=True, text=True)
+        if p.returncode != 0:
+            raise SystemExit(f"{' '.join(cmd)} failed ({p.returncode}):\n{p.stderr[-2000:]}")
+        rows.append({"wall_s": time.perf_counter() - t})
+    return time.perf_counter() - t0, {"rows": rows}, _cpu() - c0
+
+
 def _env(cache: str) -> dict:
     return dict(os.environ, PYTHONPATH=ROOT, JAXWARP_CACHE_DIR=cache)
 
@@ -98,24 +118,29 @@ def throughput(args, work: str, env) -> list[str]:
     loads = [load()]
     for r in range(args.rounds):
         for c in args.configs:
-            engine, k, *how = c.split(":")
-            extra = (["--workers", k] + (["--ray"] if engine == "ray" else [])
-                     + (["--pin"] if "pin" in how else []))
-            wall, rep, cpu = batch(clips, os.path.join(work, "out"), extra, env)
+            if c == "correct":
+                wall, rep, cpu = correct_each(clips, os.path.join(work, "out"), env)
+            else:
+                engine, k, *how = c.split(":")
+                extra = (["--workers", k] + (["--ray"] if engine == "ray" else [])
+                         + (["--pin"] if "pin" in how else []))
+                wall, rep, cpu = batch(clips, os.path.join(work, "out"), extra, env)
             per = [row["wall_s"] for row in rep["rows"]]
             configs[c].append((wall, float(np.mean(per)), cpu))
             print(f"round {r + 1} {c}: {wall:.1f} s, {60 * args.clips / wall:.2f} videos/min, "
                   f"mean {np.mean(per):.2f} s per video, {cpu:.1f} CPU s (load {load()})",
                   flush=True)
             loads.append(load())
-    base = statistics.median(w for w, _, _ in configs[args.configs[0]])
+    ref = "local:1" if "local:1" in configs else args.configs[0]
+    base = statistics.median(w for w, _, _ in configs[ref])
     w_, h_ = args.size
     lines = [f"`python -m bench.batch --clips {args.clips} --frames {args.frames} --size "
-             f"{w_}x{h_} --rounds {args.rounds}` ({args.clips} clips of {args.frames} frames at "
+             f"{w_}x{h_} --rounds {args.rounds} --configs {' '.join(args.configs)}` "
+             f"({args.clips} clips of {args.frames} frames at "
              f"{w_}x{h_}, one face each, CLI defaults: full mode, default preset, --fov 103, "
-             f"x264 veryfast; commit {git_commit()}, {os.cpu_count()} cores; load "
+             f"x264 veryfast; correct: `jaxwarp correct` once per clip, in turn; commit {git_commit()}, {os.cpu_count()} cores; load "
              f"{loads[0]} before, {loads[-1]} after)", "",
-             "| engine:workers | wall (s, median) | videos / min | vs " + args.configs[0]
+             "| engine:workers | wall (s, median) | videos / min | vs " + ref
              + " | mean wall per video (s) | CPU s (local only) |", "|---|---|---|---|---|---|"]
     for c, runs in configs.items():
         wall = statistics.median(w for w, _, _ in runs)
@@ -271,8 +296,9 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=48)
     ap.add_argument("--size", type=lambda s: tuple(int(v) for v in s.split("x")),
                     default=(320, 240), help="WxH")
-    ap.add_argument("--configs", nargs="+", default=["local:1", "local:2", "ray:2"],
-                    help="ENGINE:WORKERS[:pin] (pin: --pin)")
+    ap.add_argument("--configs", nargs="+", default=["correct", "local:1", "local:2", "ray:2"],
+                    help="ENGINE:WORKERS[:pin] (pin: --pin), or correct (`jaxwarp correct` "
+                         "once per clip, in turn)")
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--segments", action="store_true",
                     help="measure the split of one long video instead of throughput")

@@ -5,9 +5,9 @@ Three stages, so that the mesh solve is the one a single worker makes:
 
 1. **Perceive**, in parallel: segment k owns frames [a_k, b_k). Its worker decodes from
    a_k - W (W frames of warm-up, so that its trackers settle and its face tracks can be matched
-   to the segment before; rounded back to where the detectors run on the frames a single
-   worker runs them on, `detection_period`), perceives every frame through its `jaxwarp.Corrector`, and keeps the
-   compact record (`jaxwarp.energy.CompactFrame`, a few kB) of each frame it owns and the face
+   to the segment before; rounded back to a multiple of `detection_period`, so that its
+   detectors run on the frames a single worker runs them on), perceives every frame through
+   its `jaxwarp.Corrector`, and keeps the compact record (`jaxwarp.energy.CompactFrame`, a few kB) of each frame it owns and the face
    boxes of every frame it perceived. Perception is causal, so nothing after b_k is needed.
 2. **Solve**, once: the records are joined (`join_records`: the face track ids of each segment
    are matched to the segment before in the warm-up frames they share, by box overlap, so that
