@@ -141,7 +141,7 @@ def throughput(args, work: str, env) -> list[str]:
              f"x264 veryfast; correct: `jaxwarp correct` once per clip, in turn; commit {git_commit()}, {os.cpu_count()} cores; load "
              f"{loads[0]} before, {loads[-1]} after)", "",
              "| engine:workers | wall (s, median) | videos / min | vs " + ref
-             + " | mean wall per video (s) | CPU s (local only) |", "|---|---|---|---|---|---|"]
+             + " | mean wall per video (s) | CPU s (not Ray's) |", "|---|---|---|---|---|---|"]
     for c, runs in configs.items():
         wall = statistics.median(w for w, _, _ in runs)
         per = statistics.median(p for _, p, _ in runs)
