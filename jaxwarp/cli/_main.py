@@ -15,7 +15,7 @@ __all__ = ["main"]
 
 # command -> (module, function); a command's module (and the core it needs) loads when it runs
 _COMMANDS = {"correct": ("._correct", "cmd_correct"), "demo": ("._demo", "cmd_demo"),
-             "info": ("._info", "cmd_info")}
+             "info": ("._info", "cmd_info"), "batch": ("..batch._command", "cmd_batch")}
 
 
 def _error(msg: str) -> int:

@@ -8,7 +8,7 @@ from .. import baselines as B
 from .._config import PRESETS
 from ._common import MODES
 
-__all__ = ["build_parser"]
+__all__ = ["build_parser", "add_correction_flags"]
 
 _MODE_HELP = (
     "full: the whole video jointly, two passes over it (the steadiest; default); sequential: "
@@ -67,19 +67,13 @@ def _solver_options(g) -> None:
                         "rows=49")
 
 
-def _correct_parser(sub) -> None:
-    c = sub.add_parser(
-        "correct", help="correct a video, an image sequence or a photo", epilog=_EPILOG,
-        description="Correct the face distortion of a wide-angle video (mp4/mov/mkv, "
-        "H.264/HEVC), image sequence or photo. Audio, fps, timestamps and rotation are kept; "
-        "the output appears under its name only when it is complete.")
-    c.add_argument("input", metavar="IN", help="a video file, an image sequence (a folder, a "
-                   "glob or a %%04d pattern) or a photo (.jpg, .png, ...)")
-    c.add_argument("output", metavar="OUT", help="a video file for a video or a sequence "
-                   "(its extension picks the container), a folder for PNG frames of a "
-                   "sequence, an image file for a photo")
-    g = c.add_argument_group("focal length (one of; photos fall back to EXIF, videos to their "
-                             "metadata)")
+def add_correction_flags(c, *, batch: bool = False) -> None:
+    """The correction flags (focal length, method, lens undistortion, input, output), shared by
+    `correct` and `batch`. `batch=True` leaves out what concerns one file only (--fps of image
+    sequences, --debug) and makes --side-by-side a switch (each video's goes beside its output)."""
+    photos = "" if batch else "photos fall back to EXIF, "
+    g = c.add_argument_group(f"focal length (one of; {photos}videos fall back to their "
+                             f"metadata)")
     g.add_argument("--fov", type=float, metavar="DEG", help="diagonal field of view in degrees")
     g.add_argument("--focal-px", type=float, metavar="PX", help="focal length in pixels")
     g.add_argument("--focal-35mm", type=float, metavar="MM",
@@ -124,23 +118,97 @@ def _correct_parser(sub) -> None:
     i.add_argument("--allow-truncated", action="store_true",
                    help="accept a video that decodes to fewer frames than its container "
                         "declares (a cut-off download); without it that is an error")
-    i.add_argument("--fps", type=float, default=30.0, help="frame rate of image sequences")
     o = c.add_argument_group("output")
-    o.add_argument("--side-by-side", nargs="?", const="", default=None, metavar="PATH",
-                   help="also write input | output, labelled (default OUT_side_by_side.EXT)")
-    o.add_argument("--debug", metavar="DIR", help="write overlays (face regions, boxes, lines, "
-                   "mesh), the faces' similarity plot and CSV, and the meshes to DIR")
-    o.add_argument("--debug-every", type=int, default=None, metavar="N",
-                   help="overlay every N-th frame (default: every 15th, at most about 50)")
+    if batch:
+        c.set_defaults(fps=30.0, debug=None, debug_every=None)
+        o.add_argument("--side-by-side", action="store_const", const="", default=None,
+                       help="also write input | output, labelled, beside each output as "
+                            "NAME_side_by_side.EXT")
+    else:
+        i.add_argument("--fps", type=float, default=30.0, help="frame rate of image sequences")
+        o.add_argument("--side-by-side", nargs="?", const="", default=None, metavar="PATH",
+                       help="also write input | output, labelled (default OUT_side_by_side.EXT)")
+        o.add_argument("--debug", metavar="DIR", help="write overlays (face regions, boxes, "
+                       "lines, mesh), the faces' similarity plot and CSV, and the meshes to DIR")
+        o.add_argument("--debug-every", type=int, default=None, metavar="N",
+                       help="overlay every N-th frame (default: every 15th, at most about 50)")
     o.add_argument("--codec", default=None, help="video encoder (default: as the input: "
                    "libx264 for H.264, libx265 for HEVC)")
     o.add_argument("--crf", type=int, default=18, help="x264/x265 quality (default 18)")
     o.add_argument("--x264-preset", default="medium", help="x264/x265 speed preset")
     o.add_argument("--no-audio", action="store_true", help="drop the audio")
     o.add_argument("-q", "--quiet", action="store_true", help="no progress bar or messages")
-    o.add_argument("--timings", action="store_true", help="at the end, print each stage's time "
-                   "per frame and the frames per second")
+    if batch:
+        c.set_defaults(timings=False)  # the report gives each video's times
+    else:
+        o.add_argument("--timings", action="store_true", help="at the end, print each stage's "
+                       "time per frame and the frames per second")
+
+
+def _correct_parser(sub) -> None:
+    c = sub.add_parser(
+        "correct", help="correct a video, an image sequence or a photo", epilog=_EPILOG,
+        description="Correct the face distortion of a wide-angle video (mp4/mov/mkv, "
+        "H.264/HEVC), image sequence or photo. Audio, fps, timestamps and rotation are kept; "
+        "the output appears under its name only when it is complete.")
+    c.add_argument("input", metavar="IN", help="a video file, an image sequence (a folder, a "
+                   "glob or a %%04d pattern) or a photo (.jpg, .png, ...)")
+    c.add_argument("output", metavar="OUT", help="a video file for a video or a sequence "
+                   "(its extension picks the container), a folder for PNG frames of a "
+                   "sequence, an image file for a photo")
+    add_correction_flags(c)
     c.set_defaults(command="correct")
+
+
+_BATCH_EPILOG = ("exit status: 0 every video done (or done before), 1 a video failed (its "
+                 "reason is in DIR/report.csv) or the batch could not start, 2 bad usage, 130 "
+                 "interrupted (Ctrl-C), 143 terminated (SIGTERM); an interrupted batch keeps "
+                 "the videos it finished and leaves no partial files")
+
+
+def _batch_parser(sub) -> None:
+    b = sub.add_parser(
+        "batch", help="correct many videos, on this machine or on a Ray cluster",
+        epilog=_BATCH_EPILOG,
+        description="Correct many videos with the settings of `jaxwarp correct`. Outputs mirror "
+        "the inputs' names under DIR; DIR/manifest.json makes a rerun skip what is done and "
+        "redo what changed or failed; DIR/report.json and report.csv say per video what was "
+        "done. Each worker keeps its models and compiled solver from video to video.")
+    b.add_argument("inputs", nargs="+", metavar="INPUT",
+                   help="video files, folders (searched for videos), glob patterns (quoted) or "
+                        "CSV manifests (columns: input, and any of output, fov, focal_px, "
+                        "focal_35mm, mode)")
+    b.add_argument("--out-dir", required=True, metavar="DIR",
+                   help="where the outputs, the manifest and the report go")
+    e = b.add_argument_group("engine")
+    e.add_argument("--workers", type=int, metavar="N",
+                   help="workers (default: one per core; with --ray, one per GPU of the "
+                        "cluster, else one per CPU)")
+    e.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                   help="run on Ray (pip install \"jaxwarp[cluster]\"): alone, a local Ray "
+                        "instance; ADDRESS (HOST:PORT, ray://HOST:PORT or auto) joins a "
+                        "running cluster")
+    e.add_argument("--pin", action="store_true",
+                   help="give each worker its own cores (its thread pools then fit them); "
+                        "on a machine that also runs other work, leave it off so that the "
+                        "system can move workers to idle cores")
+    e.add_argument("--split", type=int, default=0, metavar="FRAMES",
+                   help="share a video longer than 1.5 x FRAMES among the workers in segments "
+                        "of about FRAMES frames: they perceive and render their segments in "
+                        "parallel, one joint solve makes the meshes (mode full, method ours; "
+                        "default 0: one worker per video)")
+    e.add_argument("--split-warmup", type=int, default=32, metavar="FRAMES",
+                   help="frames each segment perceives before its first one, so that its "
+                        "trackers settle and its face tracks can be matched to the segment "
+                        "before (default 32)")
+    r = b.add_argument_group("batch")
+    r.add_argument("--redo", action="store_true",
+                   help="correct every input again, whatever the manifest says")
+    r.add_argument("--save-meshes", action="store_true",
+                   help="also write each output's meshes to OUTPUT.meshes.npy (float32, "
+                        "frames x rows x cols x 2)")
+    add_correction_flags(b, batch=True)
+    b.set_defaults(command="batch")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -151,6 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"jaxwarp {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     _correct_parser(sub)
+    _batch_parser(sub)
 
     d = sub.add_parser("demo", help="correct the built-in synthetic wide-angle clip",
                        description="Render the built-in synthetic wide-angle clip (heads walking "
