@@ -43,6 +43,12 @@ class Config:
             of vertices); > 0 averages the region over each vertex's dual cell (smoother in time).
         tol_px: the solve stops when the preconditioned error estimate is below this, in px.
         max_iters: the most CG iterations per linear solve.
+        normalise: weigh the face term per face, the temporal term per unit area and the line
+            term per unit of line length (`jaxwarp.energy._weights`), so that the weights do not
+            depend on the mesh density, the frame size or the face size (the paper: False).
+        line_taper_inner, line_taper_outer: the line weight near each face, in units of the face
+            region's radius from its centre (1 = the region's edge): none up to inner, all of
+            it from outer on, a smooth ramp between (`energy.line_taper`; 0, 0: no taper).
     """
 
     height: int
@@ -61,6 +67,9 @@ class Config:
     region_softness: float = 1.0
     tol_px: float = 5e-3
     max_iters: int = 400
+    normalise: bool = False
+    line_taper_inner: float = 0.0
+    line_taper_outer: float = 0.0
 
     def __post_init__(self):
         # every check names its field: a Config built by hand is checked like make_config's
@@ -96,6 +105,15 @@ class Config:
                              f"{self.tol_px!r}")
         if self.max_iters <= 0:
             raise ValueError(f"Config.max_iters must be an integer > 0, got {self.max_iters!r}")
+        for name in ("line_taper_inner", "line_taper_outer"):
+            v = getattr(self, name)
+            try:
+                f = float(v)
+            except (TypeError, ValueError):
+                f = math.nan
+            if isinstance(v, bool) or not (math.isfinite(f) and f >= 0):
+                raise ValueError(f"Config.{name} must be a finite number >= 0, got {v!r}")
+            object.__setattr__(self, name, f)
 
     @property
     def cell(self) -> tuple[float, float]:
@@ -111,22 +129,30 @@ _PAPER = dict(
     scale=1.0, region_softness=0.0,
 )
 
-# Ours, tuned on the synthetic ground-truth benchmark (bench/quality.py):
-# - a denser mesh, 64 cells across the long side (65 x 49 at 4:3), so that faces 60-100 px across
-#   at 640x480 span enough vertices to take the stereographic shape;
-# - the per-vertex terms (face, temporal) grow as 1/h^2 with the mesh density while the per-edge
-#   smoothness terms do not, and the line term (one residual per quad piece, of length ~h) shrinks
-#   as h. Halving h therefore makes faces and time 4x stronger and lines 2x weaker relative to the
-#   smoothness. lambda_l is raised far more than that (lines stay straight next to strongly
-#   corrected faces), and lambda_t and lambda_c with it (no wobble);
-# - lambda_b large: the frame border stays on the border (the paper's soft 4 let corner faces pull
-#   it in by several px). The preconditioner inverts the boundary exactly, so this costs nothing.
+# Ours. The weights are normalised (`normalise`): the face term per unit area of each face
+# region, the temporal term per unit area, the line term per unit of line length, all in units of
+# u = max(H, W) / 64 px, so that one preset holds from 640x480 to 4K on a mesh of 64 cells across
+# the long side (65 x 49 at 4:3). The line weight tapers near each face (`line_taper_inner`,
+# `line_taper_outer`, in units of the face region's radius): no line weight within the region,
+# the full weight from 4.25 radii on, so that lines beside a face bend gently instead of holding
+# it back. lambda_b is large: the frame border stays on the border.
+#
+# face, line, temporal, coherence and the taper radii were tuned by bench/tune.py on the training
+# set of the scene suite only (8 scenes x 32 frames, 640x480, 90-120 deg, 1-5 heads, true inputs,
+# full mode): its score is the mean face error plus a steep penalty for far-line bend p95 above
+# 0.10 px, beside-face bend p95 above 0.6 px and wobble p99 above 0.06 px. On that suite the
+# lines far from the faces are what limits the correction: the search gave up face correction
+# (0.16 -> 0.39 face error) to bring far-line bend p95 from 0.28 to 0.13 px. Settings with
+# stiffer lines stop converging on some scenes in 400 CG iterations. The held-out set is reported
+# by bench/quality.py (bench/RESULTS.md section 1).
 _DEFAULT = dict(
-    face=32.0, smooth=1.0, edge=2.0, boundary=1024.0, line=2048.0, coherence=16.0,
-    temporal=128.0, scale=1.0, region_softness=1.0,
+    face=32.0, smooth=1.0, edge=2.0, boundary=1024.0, line=11585.2, coherence=22.627,
+    temporal=181.02, scale=1e-3, region_softness=1.0, normalise=True, line_taper_inner=1.0,
+    line_taper_outer=4.25,
 )
 
 PRESETS = {"paper": _PAPER, "default": _DEFAULT}
+TOL_PX_640 = 5e-3  # the default preset's tol_px up to 640 px on the long side (`make_config`)
 
 
 def _default_mesh(height: int, width: int, preset: str) -> tuple[int, int]:
@@ -155,6 +181,10 @@ def make_config(preset: str = "default", *, height: int, width: int, **overrides
     values = dict(PRESETS[preset])
     rows, cols = _default_mesh(height, width, preset)
     values.update(rows=rows, cols=cols)
+    if preset == "default":
+        # the displacements grow with the frame: so does the tolerance above 640 px (a fixed
+        # 0.005 px is out of float32 CG's reach in 400 iterations at 1080p and 4K)
+        values.update(tol_px=TOL_PX_640 * max(1.0, max(height, width) / 640.0))
     fields = {f.name for f in dataclasses.fields(Config)} - {"height", "width"}
     unknown = set(overrides) - fields
     if unknown:

@@ -31,6 +31,7 @@ class PackedFrame:
         focal, face_ids, face_boxes, face_weight, face_centre: as in `FrameData`.
         member_box, member: face k's nonzero membership crop (as in `CompactFrame`).
         line_quad, line_coef, line_normal: the line pieces, int32 / float32.
+        line_mid: the pieces' midpoints, float32 (the line taper near faces), or None.
     """
 
     focal: float
@@ -43,6 +44,7 @@ class PackedFrame:
     line_quad: np.ndarray
     line_coef: np.ndarray
     line_normal: np.ndarray
+    line_mid: np.ndarray | None = None
 
 
 def _crop(m: np.ndarray) -> tuple[int, int, int, int]:
@@ -61,7 +63,8 @@ def pack(fd: FrameData) -> PackedFrame:
         face_weight=fd.face_weight, face_centre=fd.face_centre,
         member_box=np.array(boxes, dtype=np.int32).reshape(-1, 4), member=crops,
         line_quad=fd.line_quad.astype(np.int32), line_coef=fd.line_coef.astype(np.float32),
-        line_normal=fd.line_normal.astype(np.float32))
+        line_normal=fd.line_normal.astype(np.float32),
+        line_mid=None if fd.line_mid is None else fd.line_mid.astype(np.float32))
 
 
 def unpack(cfg: Config, p: PackedFrame) -> FrameData:
@@ -75,7 +78,8 @@ def unpack(cfg: Config, p: PackedFrame) -> FrameData:
         focal=p.focal, stereo=stereo, face_ids=p.face_ids, face_boxes=p.face_boxes,
         face_member=member, face_weight=p.face_weight, face_centre=p.face_centre,
         line_quad=p.line_quad.astype(np.int64), line_coef=p.line_coef.astype(np.float64),
-        line_normal=p.line_normal.astype(np.float64))
+        line_normal=p.line_normal.astype(np.float64),
+        line_mid=None if p.line_mid is None else p.line_mid.astype(np.float64))
 
 
 def check_frame(cfg: Config, frame, index: int):
