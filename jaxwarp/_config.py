@@ -28,6 +28,9 @@ class Config:
             of vertices); > 0 averages the region over each vertex's dual cell (smoother in time).
         tol_px: the solve stops when the preconditioned error estimate is below this, in px.
         max_iters: the most CG iterations per linear solve.
+        border: "exact" keeps the frame border fixed in the solve (x of the left and right
+            columns, y of the top and bottom rows stay on the border: 0 px by construction);
+            "soft" is the paper's Eq. boundary_cost with weight `boundary`.
     """
 
     height: int
@@ -46,6 +49,7 @@ class Config:
     region_softness: float = 1.0
     tol_px: float = 5e-3
     max_iters: int = 400
+    border: str = "exact"
 
     @property
     def cell(self) -> tuple[float, float]:
@@ -58,7 +62,7 @@ class Config:
 
 _PAPER = dict(
     face=4.0, smooth=1.0, edge=2.0, boundary=4.0, line=64.0, coherence=4.0, temporal=16.0,
-    scale=1.0, region_softness=0.0,
+    scale=1.0, region_softness=0.0, border="soft",
 )
 
 # Ours, tuned on the synthetic ground-truth benchmark (bench/quality.py):

@@ -1,4 +1,5 @@
-"""solve_block against a float64 direct sparse solve of the same energy (`assemble` + spsolve)."""
+"""solve_block against a float64 direct sparse solve of the same energy (`assemble` + spsolve), with
+the soft border of the paper and with the exact border (the fixed unknowns eliminated)."""
 
 import functools
 
@@ -6,11 +7,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-import scipy.sparse.linalg as spla
 
 from jaxwarp import make_config
 from jaxwarp.energy import frame_data, residuals, rows_bucket, stack_block
-from jaxwarp.testing import assemble, unflatten
+from jaxwarp.testing import assemble, direct_solve, free_columns, unflatten
 from jaxwarp.solve import SlotAssigner, identity_start, solve_block
 
 # 160 x 120 px at about 110 degrees diagonal FOV; 2 frames, 2 faces moving a little, a mask,
@@ -20,9 +20,13 @@ from jaxwarp.solve import SlotAssigner, identity_start, solve_block
 H, W, FOCAL = 120, 160, 70.0
 T, F = 2, 2
 CONFIGS = {
-    "paper": make_config("paper", height=H, width=W),  # its own 25 x 33 mesh
-    "default": make_config("default", height=H, width=W, rows=7, cols=9),
+    "paper": make_config("paper", height=H, width=W),  # its own 25 x 33 mesh, soft border
+    "default": make_config("default", height=H, width=W, rows=7, cols=9),  # exact border
+    "default-soft": make_config("default", height=H, width=W, rows=7, cols=9, border="soft"),
+    # 13 x 17: three multigrid levels (13 x 17, 7 x 9, 4 x 5), so the V-cycle is exercised
+    "default-13x17": make_config("default", height=H, width=W, rows=13, cols=17),
 }
+PRESETS = sorted(CONFIGS)
 BOXES = [
     [(0, 12.0, 14.0, 42.0, 50.0), (1, 112.0, 60.0, 140.0, 92.0)],
     [(0, 15.0, 14.0, 45.0, 50.0), (1, 110.0, 61.0, 138.0, 93.0)],
@@ -55,11 +59,10 @@ def _blocks(preset):
 def _reference(preset):
     cfg, _, b64 = _blocks(preset)
     A, b = assemble(b64, cfg)
-    y = spla.spsolve((A.T @ A).tocsc(), A.T @ b)
-    return unflatten(y, b64)
+    return unflatten(direct_solve(A, b, free_columns(b64, cfg)), b64)
 
 
-@pytest.mark.parametrize("preset", ["paper", "default"])
+@pytest.mark.parametrize("preset", PRESETS)
 def test_assembled_energy_is_the_residuals_energy(preset):
     # the reference is only a reference if it is the same energy: ||A y - b||^2 = sum r(y)^2
     cfg, _, b64 = _blocks(preset)
@@ -76,7 +79,7 @@ def test_assembled_energy_is_the_residuals_energy(preset):
     np.testing.assert_allclose(got, want, rtol=1e-10)
 
 
-@pytest.mark.parametrize("preset", ["paper", "default"])
+@pytest.mark.parametrize("preset", PRESETS)
 def test_matches_direct_solve(preset):
     cfg, b32, _ = _blocks(preset)
     X_ref, theta_ref = _reference(preset)

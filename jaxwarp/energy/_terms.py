@@ -98,8 +98,11 @@ def boundary_residual(X, cfg: Config):
     """Eq. boundary_cost: sqrt(lambda_b) (v_x - 0) on the left column, (v_x - W) on the right,
     (v_y - 0) on the top row and (v_y - H) on the bottom. On the grid those are X_x and X_y.
     Returns (T, 2, R) for left/right and (T, 2, C) for top/bottom.
+
+    With `cfg.border == "exact"` the solver holds those coordinates at 0 exactly (the border
+    cannot move), so the soft term is replaced by the constraint: its weight is 0 here.
     """
-    w = math.sqrt(cfg.boundary)
+    w = 0.0 if getattr(cfg, "border", "soft") == "exact" else math.sqrt(cfg.boundary)
     lr = jnp.stack([X[:, :, 0, 0], X[:, :, -1, 0]], axis=1)
     tb = jnp.stack([X[:, 0, :, 1], X[:, -1, :, 1]], axis=1)
     return w * lr, w * tb

@@ -16,7 +16,7 @@ import optimistix as optx
 
 from .._config import Config
 from ..energy import Block, residuals
-from ._normal import face_rel, face_window, make_preconditioner, normal_mv, stencil
+from ._normal import face_rel, face_window, free_mask, make_preconditioner, normal_mv, stencil
 from ._pcg import NormalPCG
 
 __all__ = ["BlockSolution", "solve_block", "identity_start", "compile_count", "lower_solve_block"]
@@ -49,7 +49,8 @@ class _Data(eqx.Module):
 
 def _make_data(block: Block, cfg: Config, window=None) -> _Data:
     rel = face_rel(block, window)
-    return _Data(block, rel, stencil(block, cfg, rel), make_preconditioner(block, cfg, rel))
+    sten = stencil(block, cfg, rel)
+    return _Data(block, rel, sten, make_preconditioner(block, cfg, rel, sten))
 
 
 _WINDOWS: dict = {}  # the largest face window used per block shape and config: it only grows
@@ -87,6 +88,7 @@ def compile_count() -> int:
 @functools.partial(jax.jit, static_argnames=("cfg", "window"))
 def _solve(block: Block, y0, cfg: Config, window) -> BlockSolution:
     data = _make_data(block, cfg, window)
+    y0 = (y0[0] * free_mask(cfg, y0[0].dtype), y0[1])  # the exact border: start on the border
     lin = NormalPCG(
         matvec=functools.partial(_mv, cfg=cfg), precond=_pc, data=data,
         tol=cfg.tol_px, max_steps=cfg.max_iters,

@@ -7,11 +7,14 @@ windows around each face region (`face_window`: a gather and a small scatter-add
 makes a matrix-free CG fast on a CPU. tests/test_solve_normal_operator.py proves it equal to J^T J
 taken from the residual functions by jax.linearize / jax.linear_transpose.
 
-The preconditioner solves the face-free, line-free part H0 of the operator exactly. H0 is the
-smoothness, edge-bending, boundary and temporal terms: per coordinate it is a Kronecker sum of a
-row operator, a column operator and a time operator, so in the spatial eigenbasis (two small dense
-eigendecompositions) it becomes one tridiagonal system in time per spatial mode. The face
-similarities get the exact inverse of their 4 x 4 diagonal blocks.
+The preconditioner (`Preconditioner`) is a block LDL^T factorisation of J^T J: the similarities
+are eliminated exactly per face and frame (their 4 x 4 blocks), and the vertex block, with the
+line term and the face term's diagonal in it, is approximately inverted by one multigrid V-cycle
+(`_multigrid`). The old preconditioner inverted only the face-free, line-free part H0 of the
+vertex block, exactly (`_h0`); `make_preconditioner(..., kind="h0")` still builds it.
+
+With the exact border (`Config.border == "exact"`) the fixed border unknowns are masked out of the
+preconditioner's input and output; a CG started on the constraint then never leaves it.
 """
 
 from __future__ import annotations
@@ -24,9 +27,26 @@ from jaxtyping import Array, Float, Int
 
 from .._config import Config
 from ..energy import Block
+from ._h0 import make_h0_solve
+from ._multigrid import border_mask, make_multigrid
 
 __all__ = ["FaceGeometry", "face_rel", "face_window", "Stencil", "stencil", "stencil_mv", "normal_mv",
-           "Preconditioner", "make_preconditioner"]
+           "Preconditioner", "make_preconditioner", "exact_border", "free_mask", "theta_blocks"]
+
+BORDERS = ("exact", "soft")
+
+
+def exact_border(cfg: Config) -> bool:
+    """Whether `cfg.border` asks for the exact border; a ValueError names a bad value."""
+    border = getattr(cfg, "border", "soft")
+    if border not in BORDERS:
+        raise ValueError(f"border must be one of {BORDERS}, got {border!r}")
+    return border == "exact"
+
+
+def free_mask(cfg: Config, dtype=jnp.float32):
+    """1 on the free vertex unknowns, 0 on those the exact border fixes: (R, C, 2)."""
+    return jnp.asarray(border_mask(cfg.rows, cfg.cols, exact_border(cfg)), dtype)
 
 
 def _edge_weights(cfg: Config, dtype):
@@ -38,7 +58,11 @@ def _edge_weights(cfg: Config, dtype):
 
 
 def _boundary_mask(cfg: Config, dtype):
+    """lambda_b on the unknowns of Eq. boundary_cost; nothing with the exact border, which fixes
+    those unknowns instead."""
     m = np.zeros((cfg.rows, cfg.cols, 2))
+    if exact_border(cfg):
+        return jnp.asarray(m, dtype)
     m[:, 0, 0] = m[:, -1, 0] = 1.0
     m[0, :, 1] = m[-1, :, 1] = 1.0
     return jnp.asarray(cfg.boundary * m, dtype)
@@ -306,46 +330,16 @@ class Preconditioner(eqx.Module):
 
     The similarities are eliminated exactly per face and frame (their 4 x 4 blocks; coherence
     enters only on the diagonal), and the vertex Schur complement A - B H_theta^{-1} B^T is
-    approximated by H0, which is inverted exactly: per coordinate a Kronecker sum, so in the
-    spatial eigenbasis one tridiagonal system in time per spatial mode. Applying it:
-    y_theta = H_theta^{-1} r_theta; z_X = H0^{-1}(r_X + B y_theta);
-    z_theta = H_theta^{-1}(r_theta + B^T z_X). It is symmetric positive definite.
+    approximated by A itself (smoothness, bending, boundary, lines, the face diagonal and the
+    temporal chain), applied approximately by `vertex_solve`: one multigrid V-cycle, or the exact
+    inverse of H0 (A without lines and faces). Applying it:
+    y_theta = H_theta^{-1} r_theta; z_X = V(r_X + B y_theta); z_theta = H_theta^{-1}(r_theta +
+    B^T z_X). It is symmetric positive definite (on the free unknowns) when V is.
     """
 
-    qr: Float[Array, "2 R R"]  # row-operator eigenvectors, per coordinate
-    qc: Float[Array, "2 C C"]
-    lower: Float[Array, " T"]  # the time operator's sub-diagonal, -lambda_t on link t-1 -> t
-    pivot: Float[Array, "T 2 R C"]  # Thomas factors of (mu + time operator), per spatial mode
-    upper_scaled: Float[Array, "T 2 R C"]
+    vertex_solve: eqx.Module
     theta_inv: Float[Array, "T F 4 4"]
     rel: FaceGeometry
-
-    def h0_solve(self, rX):
-        """H0^{-1} rX, exactly: spatial eigenbasis, one tridiagonal solve in time per mode.
-
-        Worked coordinate-major, (2, T, R, C), so that the two spatial transforms each way are
-        plain batched matrix products.
-        """
-        x = jnp.moveaxis(rX, -1, 0)
-        h = jnp.matmul(jnp.swapaxes(self.qr, 1, 2)[:, None], x)
-        h = jnp.swapaxes(jnp.matmul(h, self.qc[:, None]), 0, 1)  # (T, 2, R, C)
-
-        def forward(y_prev, x):
-            lo, piv, b = x
-            y = (b - lo * y_prev) / piv
-            return y, y
-
-        def backward(x_next, x):
-            y, up = x
-            v = y - up * x_next
-            return v, v
-
-        zero = jnp.zeros_like(h[0])
-        _, y = jax.lax.scan(forward, zero, (self.lower, self.pivot, h))
-        _, sol = jax.lax.scan(backward, zero, (y, self.upper_scaled), reverse=True)
-        z = jnp.matmul(self.qr[:, None], jnp.swapaxes(sol, 0, 1))
-        z = jnp.matmul(z, jnp.swapaxes(self.qc, 1, 2)[:, None])
-        return jnp.moveaxis(z, 0, -1)
 
     def theta_solve(self, rth):
         return _small_mv(self.theta_inv, rth)
@@ -353,38 +347,9 @@ class Preconditioner(eqx.Module):
     def __call__(self, y):
         rX, rth = y
         y_th = self.theta_solve(rth)
-        zX = self.h0_solve(rX + _face_force(y_th, self.rel))
+        zX = self.vertex_solve(rX + _face_force(y_th, self.rel))
         zth = self.theta_solve(rth + _face_moment(zX, self.rel))
         return zX, zth
-
-
-def _spatial_eigs(cfg: Config):
-    """Eigendecompositions of the per-coordinate row and column operators of H0 (float64)."""
-
-    def path_laplacian(n, w):
-        L = np.zeros((n, n))
-        for i in range(n - 1):
-            L[i, i] += w
-            L[i + 1, i + 1] += w
-            L[i, i + 1] -= w
-            L[i + 1, i] -= w
-        return L
-
-    s, e, b = 2.0 * cfg.smooth, 2.0 * cfg.edge, cfg.boundary
-    R, C = cfg.rows, cfg.cols
-    ends = lambda n: np.diag(np.r_[1.0, np.zeros(n - 2), 1.0])  # noqa: E731
-    # x: columns carry smoothness + boundary, rows carry smoothness + bending
-    cx = path_laplacian(C, s) + b * ends(C)
-    rx = path_laplacian(R, s + e)
-    # y: columns carry smoothness + bending, rows carry smoothness + boundary
-    cy = path_laplacian(C, s + e)
-    ry = path_laplacian(R, s) + b * ends(R)
-    lcx, qcx = np.linalg.eigh(cx)
-    lrx, qrx = np.linalg.eigh(rx)
-    lcy, qcy = np.linalg.eigh(cy)
-    lry, qry = np.linalg.eigh(ry)
-    mu = np.stack([lrx[:, None] + lcx[None, :], lry[:, None] + lcy[None, :]], axis=-1)
-    return np.stack([qrx, qry]), np.stack([qcx, qcy]), mu
 
 
 def theta_blocks(block: Block, rel: FaceGeometry):
@@ -398,30 +363,20 @@ def theta_blocks(block: Block, rel: FaceGeometry):
     return M + jax.vmap(jax.vmap(jnp.diag))(diag)
 
 
-def _thomas_factors(mu, tlink):
-    """Thomas factors of mu + lambda_t-chain for every spatial mode mu, (T, R, C, 2) each."""
-    tl_next = jnp.concatenate([tlink[1:], jnp.zeros_like(tlink[:1])])
-    diag = mu[None] + (tlink + tl_next)[:, None, None, None]
-    lower = (-tlink).at[0].set(0.0)
-    upper = -tl_next
-
-    def step(up_prev, x):
-        d, lo, up = x
-        piv = d - lo * up_prev
-        up_s = up / piv
-        return up_s, (piv, up_s)
-
-    _, (pivot, upper_scaled) = jax.lax.scan(
-        step, jnp.zeros_like(mu), (diag, lower, jnp.broadcast_to(upper[:, None, None, None], diag.shape)))
-    return lower[:, None, None, None], pivot, upper_scaled
-
-
-def make_preconditioner(block: Block, cfg: Config, rel) -> Preconditioner:
-    qr, qc, mu = _spatial_eigs(cfg)
+def make_preconditioner(block: Block, cfg: Config, rel, sten: Stencil | None = None,
+                        kind: str = "mg") -> Preconditioner:
+    """The preconditioner of a block's J^T J: `kind` "mg" (the multigrid V-cycle on the vertex
+    block, lines and faces included) or "h0" (the exact inverse of its line- and face-free part).
+    `sten` is the block's `Stencil` (built here when None)."""
     dt = block.fw.dtype
-    lower, pivot, upper_scaled = _thomas_factors(jnp.asarray(mu, dt), block.tlink)
-    return Preconditioner(
-        qr=jnp.asarray(qr, dt), qc=jnp.asarray(qc, dt), lower=lower[:, 0, 0, 0],
-        pivot=jnp.moveaxis(pivot, -1, 1), upper_scaled=jnp.moveaxis(upper_scaled, -1, 1),
-        theta_inv=jnp.linalg.inv(theta_blocks(block, rel)), rel=rel,
-    )
+    mask = free_mask(cfg, dt)
+    if kind == "mg":
+        if sten is None:
+            sten = stencil(block, cfg, rel)
+        vertex = make_multigrid(sten.coef, block.tlink, exact_border(cfg))
+    elif kind == "h0":
+        vertex = make_h0_solve(cfg, block.tlink, mask)
+    else:
+        raise ValueError(f"preconditioner kind must be 'mg' or 'h0', got {kind!r}")
+    return Preconditioner(vertex_solve=vertex, theta_inv=jnp.linalg.inv(theta_blocks(block, rel)),
+                          rel=rel)

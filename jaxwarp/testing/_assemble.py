@@ -3,6 +3,10 @@
 An independent float64 implementation of the same terms as `_terms.py`, written row by row. It is
 the reference the fast solver is checked against (a direct sparse solve) and the input of the
 paper's own method, SciPy's LSMR (bench/solve.py). Needs SciPy.
+
+With the exact border (`Config.border == "exact"`) Eq. boundary_cost has no rows and the fixed
+border unknowns are eliminated: `free_columns` marks the others, and `direct_solve` solves the
+normal equations over them only (the fixed ones stay 0).
 """
 
 from __future__ import annotations
@@ -14,7 +18,38 @@ import numpy as np
 from .._config import Config
 from ..energy import Block
 
-__all__ = ["assemble", "paper_parameters", "unflatten"]
+__all__ = ["assemble", "paper_parameters", "unflatten", "free_columns", "direct_solve"]
+
+
+def _exact(cfg: Config) -> bool:
+    border = getattr(cfg, "border", "soft")
+    if border not in ("exact", "soft"):
+        raise ValueError(f"border must be 'exact' or 'soft', got {border!r}")
+    return border == "exact"
+
+
+def free_columns(block: Block, cfg: Config) -> np.ndarray:
+    """(n,) bool: True for the unknowns of y that are free, False for the border unknowns the
+    exact border fixes (x of the left and right columns, y of the top and bottom rows)."""
+    T, R, C, _ = block.dstereo.shape
+    F = block.fw.shape[1]
+    fixed = np.zeros((T, R, C, 2), bool)
+    if _exact(cfg):
+        fixed[:, :, 0, 0] = fixed[:, :, -1, 0] = True
+        fixed[:, 0, :, 1] = fixed[:, -1, :, 1] = True
+    return np.concatenate([~fixed.ravel(), np.ones(T * F * 4, bool)])
+
+
+def direct_solve(A, b: np.ndarray, free: np.ndarray | None = None) -> np.ndarray:
+    """The minimiser of ||A y - b|| over the free unknowns (the others 0), by a sparse direct
+    solve of the normal equations restricted to them (float64)."""
+    import scipy.sparse.linalg as spl
+
+    free = np.ones(A.shape[1], bool) if free is None else np.asarray(free, bool)
+    Af = A[:, np.flatnonzero(free)]
+    y = np.zeros(A.shape[1])
+    y[free] = spl.spsolve((Af.T @ Af).tocsc(), Af.T @ b)
+    return y
 
 
 def unflatten(y: np.ndarray, block: Block):
@@ -81,6 +116,7 @@ def assemble(block: Block, cfg: Config):
                     else:
                         row([(tid(t, k, j), s), (tid(t - 1, k, j), -s)])
     ws, we, wb = math.sqrt(2 * cfg.smooth), math.sqrt(2 * cfg.edge), math.sqrt(cfg.boundary)
+    exact = _exact(cfg)  # the exact border: no Eq. boundary_cost rows (see `free_columns`)
     for t in range(T):
         for r in range(R):
             for c in range(C):
@@ -94,9 +130,9 @@ def assemble(block: Block, cfg: Config):
                     row([(vid(t, r, c + 1, 1), we), (vid(t, r, c, 1), -we)])
                 if r + 1 < R:
                     row([(vid(t, r + 1, c, 0), we), (vid(t, r, c, 0), -we)])
-                if c in (0, C - 1):
+                if c in (0, C - 1) and not exact:
                     row([(vid(t, r, c, 0), wb)])
-                if r in (0, R - 1):
+                if r in (0, R - 1) and not exact:
                     row([(vid(t, r, c, 1), wb)])
                 # temporal
                 wt = g["tlink"][t]
