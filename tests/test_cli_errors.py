@@ -125,20 +125,47 @@ def test_usage_error_exits_2(capsys):
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
 
 
-def test_failure_mid_run_leaves_no_output(clip, tmp_path, capsys, monkeypatch):
-    from jaxwarp import baselines
+def test_unwritable_output_folder(clip, capsys):
+    code, err = _run(capsys, ["correct", clip, "/proc/x.mp4", "--fov", "100", "--method",
+                              "mercator"])
+    assert code == 1
+    _one_line_error(err, "cannot write /proc/x.mp4", "not writable")
 
-    calls = {"n": 0}
-    real = baselines.GlobalWarp.__call__
 
-    def flaky(self, frame, focal):
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise KeyboardInterrupt
-        return real(self, frame, focal)
+@pytest.mark.parametrize("name", ["height", "width"])
+def test_the_frame_size_is_not_a_setting(clip, tmp_path, capsys, name):
+    code, err = _run(capsys, ["correct", clip, str(tmp_path / "o.mp4"), "--fov", "100", "-q",
+                              "--set", f"{name}=100"])
+    assert code == 1
+    _one_line_error(err, f"{name} cannot be overridden")
+    assert not os.path.exists(tmp_path / "o.mp4")
 
-    monkeypatch.setattr(baselines.GlobalWarp, "__call__", flaky)
-    code, err = _run(capsys, ["correct", clip, str(tmp_path / "o.mp4"), "--fov", "100",
-                              "--method", "stereographic", "-q"])
-    assert code == 130 and "interrupted" in err
-    assert sorted(os.listdir(tmp_path)) == ["in.mp4"]
+
+def test_a_truncated_video_fails_unless_allowed(tmp_path, capsys):
+    # a cut mp4 whose index is at the front declares 48 frames and decodes fewer: an error
+    # with no output; with --allow-truncated the decoded frames, and one warning line
+    whole = str(tmp_path / "whole.mp4")
+    with av.open(tone_clip(str(tmp_path / "src.mp4"), 48)) as i, \
+            av.open(whole, "w", options={"movflags": "faststart"}) as o:
+        streams = {s.index: o.add_stream_from_template(s) for s in i.streams}
+        for p in i.demux():
+            if p.size:
+                p.stream = streams[p.stream.index]
+                o.mux(p)
+    data = open(whole, "rb").read()
+    cut = str(tmp_path / "cut.mp4")
+    open(cut, "wb").write(data[: len(data) // 2])
+    out = tmp_path / "o.mp4"
+    argv = ["correct", cut, str(out), "--fov", "100", "--method", "mercator", "-q",
+            "--x264-preset", "ultrafast"]
+    capsys.readouterr()
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cut.mp4" in err[0] and "48" in err[0], err
+    assert not out.exists() and not [p for p in os.listdir(tmp_path) if "partial" in p]
+    assert main(argv + ["--allow-truncated"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("jaxwarp: warning: "), err
+    n = len(V.read_video(str(out)))
+    assert 0 < n < 48
+

@@ -79,11 +79,12 @@ def spatial_eigs(cfg: Config):
     return np.stack([qrx, qry]), np.stack([qcx, qcy]), mu, free
 
 
-def _thomas_factors(mu, free, tlink):
+def _thomas_factors(mu, free, tlink, after_tlink=None):
     """Thomas factors of mu + lambda_t-chain for every spatial mode mu, (T, R, C, 2) each (the
-    chain left out on the fixed modes)."""
+    chain left out on the fixed modes); `after_tlink` (T,) the links to a frame held after."""
     tl_next = jnp.concatenate([tlink[1:], jnp.zeros_like(tlink[:1])])
-    diag = mu[None] + (tlink + tl_next)[:, None, None, None] * free[None]
+    held = tl_next if after_tlink is None else tl_next + after_tlink  # on the diagonal only
+    diag = mu[None] + (tlink + held)[:, None, None, None] * free[None]
     lower = (-tlink).at[0].set(0.0)[:, None, None, None] * free[None]
     upper = -tl_next[:, None, None, None] * free[None]
 
@@ -134,11 +135,13 @@ class H0Solve(eqx.Module):
         return jnp.moveaxis(z, 0, -1) * self.mask
 
 
-def make_h0_solve(cfg: Config, tlink, mask) -> H0Solve:
-    """The exact H0^{-1} of a block with temporal links `tlink` (T,) and border mask (R, C, 2)."""
+def make_h0_solve(cfg: Config, tlink, mask, after_tlink=None) -> H0Solve:
+    """The exact H0^{-1} of a block with temporal links `tlink` (T,), border mask (R, C, 2) and
+    links `after_tlink` (T,) to a frame held after the block (None: none)."""
     qr, qc, mu, free = spatial_eigs(cfg)
     dt = tlink.dtype
-    lower, pivot, upper_scaled = _thomas_factors(jnp.asarray(mu, dt), jnp.asarray(free, dt), tlink)
+    lower, pivot, upper_scaled = _thomas_factors(jnp.asarray(mu, dt), jnp.asarray(free, dt), tlink,
+                                                 after_tlink)
     mv = lambda a: jnp.moveaxis(a, -1, 1)  # noqa: E731
     return H0Solve(qr=jnp.asarray(qr, dt), qc=jnp.asarray(qc, dt), lower=mv(lower),
                    pivot=mv(pivot), upper_scaled=mv(upper_scaled), mask=mask)

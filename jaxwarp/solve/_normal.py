@@ -364,19 +364,30 @@ def theta_blocks(block: Block, rel: FaceGeometry):
 
 
 def make_preconditioner(block: Block, cfg: Config, rel, sten: Stencil | None = None,
-                        kind: str = "mg") -> Preconditioner:
+                        kind: str | None = None, after_tlink=None, after_coh=None) -> Preconditioner:
     """The preconditioner of a block's J^T J: `kind` "mg" (the multigrid V-cycle on the vertex
-    block, lines and faces included) or "h0" (the exact inverse of its line- and face-free part).
-    `sten` is the block's `Stencil` (built here when None)."""
+    block, lines and faces included) or "h0" (the exact inverse of its line- and face-free part);
+    None takes `cfg.preconditioner`. `sten` is the block's `Stencil` (built here when None).
+    `after_tlink` (T,) and `after_coh` (T, F) are the links to a frame held fixed after the block
+    (`HeldAfter`): they add lambda_t to the vertices' and lambda_c (2, 2, 1, 1) to the
+    similarities' diagonal, and are held exactly (None: no such links)."""
     dt = block.fw.dtype
     mask = free_mask(cfg, dt)
+    if kind is None:
+        kind = getattr(cfg, "preconditioner", "mg")
+    if after_tlink is None:
+        after_tlink = jnp.zeros_like(block.tlink)
     if kind == "mg":
         if sten is None:
             sten = stencil(block, cfg, rel)
-        vertex = make_multigrid(sten.coef, block.tlink, exact_border(cfg))
+        eye = jnp.eye(2, dtype=dt)
+        coef = sten.coef.at[0].add(after_tlink[:, None, None, None, None] * eye)
+        vertex = make_multigrid(coef, block.tlink, exact_border(cfg))
     elif kind == "h0":
-        vertex = make_h0_solve(cfg, block.tlink, mask)
+        vertex = make_h0_solve(cfg, block.tlink, mask, after_tlink)
     else:
-        raise ValueError(f"preconditioner kind must be 'mg' or 'h0', got {kind!r}")
-    return Preconditioner(vertex_solve=vertex, theta_inv=jnp.linalg.inv(theta_blocks(block, rel)),
-                          rel=rel)
+        raise ValueError(f"preconditioner must be 'mg' or 'h0', got {kind!r}")
+    theta = theta_blocks(block, rel)
+    if after_coh is not None:
+        theta = theta + jax.vmap(jax.vmap(jnp.diag))(after_coh[..., None] * jnp.asarray(_COH, dt))
+    return Preconditioner(vertex_solve=vertex, theta_inv=jnp.linalg.inv(theta), rel=rel)
