@@ -183,6 +183,10 @@ def _pc(y: Solution, data: _Data):
     return data.precond(y)
 
 
+def _est(y: Solution, data: _Data):
+    return data.precond.estimate(y)
+
+
 class _NewtonState(eqx.Module):
     newton: PyTree[Array]
     result: optx.RESULTS
@@ -278,7 +282,7 @@ def _solve(block: Block, y0: Solution, after: HeldAfter, cfg: Config, window) ->
     data = _make_data(block, cfg, window, after)
     y0 = (y0[0] * free_mask(cfg, y0[0].dtype), y0[1])  # the exact border: start on the border
     lin = NormalPCG(matvec=functools.partial(_mv, cfg=cfg), precond=_pc, data=data,
-                    tol=cfg.tol_px, max_steps=cfg.max_iters)
+                    tol=cfg.tol_px, max_steps=cfg.max_iters, estimate=_est)
     solver = _GaussNewton(rtol=0.0, atol=cfg.tol_px, linear_solver=lin)
     fn = functools.partial(_fn, cfg=cfg)
     args = (block, after)
@@ -287,7 +291,7 @@ def _solve(block: Block, y0: Solution, after: HeldAfter, cfg: Config, window) ->
     # An independent check of the answer: the preconditioned gradient estimates the error left.
     _, vjp = jax.vjp(lambda y: fn(y, args), sol.value)
     grad = vjp(fn(sol.value, args))[0]
-    err = jnp.max(jnp.abs(data.precond(grad)[0]))
+    err = jnp.max(jnp.abs(data.precond.estimate(grad)[0]))
     finite = jnp.all(jnp.isfinite(X)) & jnp.all(jnp.isfinite(theta)) & jnp.isfinite(err)
     ok = finite & (err <= 2.0 * cfg.tol_px) & (sol.result == optx.RESULTS.successful)
     X0, th0 = identity_start(block)
@@ -329,7 +333,7 @@ def _linear(block: Block, rhs: Solution, after: HeldAfter, cfg: Config, window):
     data = _make_data(block, cfg, window, after)
     zero = jax.tree.map(jnp.zeros_like, rhs)
     x, steps, _ = pcg(lambda y: _mv(y, data, cfg), lambda y: _pc(y, data), rhs, zero,
-                      tol=cfg.tol_px, max_steps=cfg.max_iters)
+                      tol=cfg.tol_px, max_steps=cfg.max_iters, estimate=lambda y: _est(y, data))
     return x[0], x[1], steps
 
 

@@ -340,16 +340,27 @@ class Preconditioner(eqx.Module):
     vertex_solve: eqx.Module
     theta_inv: Float[Array, "T F 4 4"]
     rel: FaceGeometry
+    check_solve: eqx.Module | None = None  # H0^{-1}, for `estimate` (None: the vertex solve)
 
     def theta_solve(self, rth):
         return _small_mv(self.theta_inv, rth)
 
-    def __call__(self, y):
+    def _apply(self, y, vertex):
         rX, rth = y
         y_th = self.theta_solve(rth)
-        zX = self.vertex_solve(rX + _face_force(y_th, self.rel))
+        zX = vertex(rX + _face_force(y_th, self.rel))
         zth = self.theta_solve(rth + _face_moment(zX, self.rel))
         return zX, zth
+
+    def __call__(self, y):
+        return self._apply(y, self.vertex_solve)
+
+    def estimate(self, y):
+        """The error of a residual y, estimated with H0 in place of the vertex block: H0 is below
+        the vertex Schur complement (the lines and the face term only add to it), so in the
+        energy norm this overestimates the error (r^T M0^{-1} r >= r^T H^{-1} r), where a cycle
+        close to H^{-1} can underestimate it badly on the modes it does not hold."""
+        return self._apply(y, self.vertex_solve if self.check_solve is None else self.check_solve)
 
 
 def theta_blocks(block: Block, rel: FaceGeometry):
@@ -383,11 +394,14 @@ def make_preconditioner(block: Block, cfg: Config, rel, sten: Stencil | None = N
         eye = jnp.eye(2, dtype=dt)
         coef = sten.coef.at[0].add(after_tlink[:, None, None, None, None] * eye)
         vertex = make_multigrid(coef, block.tlink, exact_border(cfg))
+        check = make_h0_solve(cfg, block.tlink, mask, after_tlink)
     elif kind == "h0":
         vertex = make_h0_solve(cfg, block.tlink, mask, after_tlink)
+        check = None
     else:
         raise ValueError(f"preconditioner must be 'mg' or 'h0', got {kind!r}")
     theta = theta_blocks(block, rel)
     if after_coh is not None:
         theta = theta + jax.vmap(jax.vmap(jnp.diag))(after_coh[..., None] * jnp.asarray(_COH, dt))
-    return Preconditioner(vertex_solve=vertex, theta_inv=jnp.linalg.inv(theta), rel=rel)
+    return Preconditioner(vertex_solve=vertex, theta_inv=jnp.linalg.inv(theta), rel=rel,
+                          check_solve=check)
