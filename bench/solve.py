@@ -15,6 +15,14 @@ lines (bench/_problems.py), at the `paper` mesh (33x25) and the `default` mesh:
 
     python -m bench.solve                 # N = 30, 100, 300, 1000
     python -m bench.solve --quick         # N = 30, 100
+    python -m bench.solve --preconditioners   # the multigrid against H0, in one run (below)
+
+--preconditioners compares the two preconditioners of the vertex block (Config.preconditioner:
+"mg" the multigrid V-cycle, "h0" the exact inverse of the line- and face-free part) in the same
+run: `full` at 1024x768 (default preset and mesh, N frames) with CG iterations, ms per frame and
+the error against a float64 reference; the iterations over a small grid of weights (lambda_l,
+lambda_f, lambda_t at the grid's corners); and a warm-started sequential K = 8 stream's CG
+iterations per solve (`MeshSolver`).
 """
 
 from __future__ import annotations
@@ -97,6 +105,68 @@ def lsmr_scaled(A, b, block, n, Xref, target=0.01):
     return X[:n], dt, int(out[2]), tol
 
 
+def _solve_row(cfg, data, n, repeats, Xref=None):
+    block = build(cfg, data, jnp.float32)
+    sol, compile_s, steady, _ = timed_solve(block, cfg, repeats)
+    X = np.asarray(sol.X, np.float64)[:n]
+    err = float(np.abs(X - Xref).max()) if Xref is not None else float("nan")
+    return dict(it=int(sol.iterations), ms=1e3 * steady / n, compile=compile_s, err=err,
+                est=float(sol.error_px), ok=bool(sol.ok))
+
+
+def compare_preconditioners(n: int, repeats: int, grid_n: int, stream_n: int):
+    """The multigrid against H0, every number of one kind beside the other's from the same run."""
+    from jaxwarp.solve import MeshSolver
+
+    kinds = ("h0", "mg")
+    print(f"\n## preconditioners: full, default preset, 1024x768, N = {n} "
+          f"(load {os.getloadavg()[0]:.1f})")
+    print("| preconditioner | CG iterations | solve ms/frame | ratio to h0 | compile s |"
+          " error vs f64 px | estimate px | ok |")
+    print("|---|---|---|---|---|---|---|---|")
+    cfg, data = problem(n, "default")
+    Xref, kind = reference(build(cfg, data, jnp.float32), cfg.replace(preconditioner="h0"), n,
+                           direct_ok=False)
+    rows = {k: _solve_row(cfg.replace(preconditioner=k), data, n, repeats, Xref) for k in kinds}
+    for k in kinds:
+        r = rows[k]
+        print(f"| {k} | {r['it']} | {r['ms']:.2f} | {r['ms'] / rows['h0']['ms']:.2f} | "
+              f"{r['compile']:.1f} | {r['err']:.4f} | {r['est']:.4f} | {r['ok']} |", flush=True)
+
+    print(f"\n## preconditioners over a weight grid: full, default mesh, N = {grid_n} "
+          f"(load {os.getloadavg()[0]:.1f}); CG iterations (ms/frame)")
+    print("| lambda_l | lambda_f | lambda_t | h0 | mg | mg/h0 time |")
+    print("|---|---|---|---|---|---|")
+    base = problem(grid_n, "default")[0]
+    grid = [(base.line, base.face, base.temporal)] + [
+        (l, f, t) for l in (64.0, 4096.0) for f in (4.0, 64.0) for t in (16.0, 256.0)]
+    for lam_l, lam_f, lam_t in grid:
+        cfg, data = problem(grid_n, "default", line=lam_l, face=lam_f, temporal=lam_t)
+        r = {k: _solve_row(cfg.replace(preconditioner=k), data, grid_n, 1) for k in kinds}
+        print(f"| {lam_l:g} | {lam_f:g} | {lam_t:g} | "
+              + " | ".join(f"{r[k]['it']}{'' if r[k]['ok'] else ' (not ok)'} ({r[k]['ms']:.2f})"
+                           for k in kinds)
+              + f" | {r['mg']['ms'] / r['h0']['ms']:.2f} |", flush=True)
+
+    print(f"\n## preconditioners, sequential K = 8 stream (warm-started), default preset, "
+          f"{stream_n} frames (load {os.getloadavg()[0]:.1f})")
+    print("| preconditioner | solves | CG iterations per solve | max error px | converged |"
+          " ms/frame (incl. compile) |")
+    print("|---|---|---|---|---|---|")
+    cfg, data = problem(stream_n, "default")
+    for k in kinds:
+        s = MeshSolver(cfg.replace(preconditioner=k), mode="sequential", lookahead=8,
+                       n_frames=stream_n, cache=False)
+        t0 = time.perf_counter()
+        for fd in data:
+            s.push(fd)
+        list(s.finish())
+        dt = time.perf_counter() - t0
+        st = s.stats()
+        print(f"| {k} | {st.solves} | {st.iterations_per_solve:.1f} | {st.max_error_px:.4f} | "
+              f"{st.converged} | {1e3 * dt / stream_n:.1f} |", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="N = 30 and 100 only")
@@ -107,7 +177,17 @@ def main():
     ap.add_argument("--ref-max-n", type=int, default=None,
                     help="skip the float64 reference above this N (the table then gives the "
                          "solver's own error estimate, marked 'est.')")
+    ap.add_argument("--preconditioners", action="store_true",
+                    help="compare the multigrid and H0 preconditioners (only that)")
+    ap.add_argument("--pc-n", type=int, default=30, help="--preconditioners: full mode's N")
+    ap.add_argument("--grid-n", type=int, default=8, help="--preconditioners: the grid's N")
+    ap.add_argument("--stream-n", type=int, default=40, help="--preconditioners: the stream")
     args = ap.parse_args()
+    if args.preconditioners:
+        print(f"# bench/solve.py --preconditioners ({platform.processor() or platform.machine()}, "
+              f"{os.cpu_count()} cores, jax {jax.__version__})")
+        compare_preconditioners(args.pc_n, args.repeats, args.grid_n, args.stream_n)
+        return
     sizes = args.sizes or ([30, 100] if args.quick else [30, 100, 300, 1000])
     print(f"# bench/solve.py  ({platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, jax {jax.__version__}, load {os.getloadavg()[0]:.1f})")

@@ -46,9 +46,9 @@ class Config:
         border: "exact" keeps the frame border fixed in the solve (x of the left and right
             columns, y of the top and bottom rows stay on the border: 0 px by construction);
             "soft" is the paper's Eq. boundary_cost with weight `boundary`.
-        preconditioner: the CG preconditioner of the solve's vertex block: "mg" (multigrid
-            V-cycle, lines and faces included) or "h0" (the exact inverse of its line- and
-            face-free part).
+        preconditioner: the CG preconditioner of the solve's vertex block: "h0" (the exact
+            inverse of its line- and face-free part) or "mg" (a multigrid V-cycle with the lines
+            and faces in it: fewer iterations, slower in wall time; bench/solve.py).
     """
 
     height: int
@@ -68,7 +68,7 @@ class Config:
     tol_px: float = 5e-3
     max_iters: int = 400
     border: str = "exact"
-    preconditioner: str = "mg"
+    preconditioner: str = "h0"
 
     def __post_init__(self):
         # every check names its field: a Config built by hand is checked like make_config's

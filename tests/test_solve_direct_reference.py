@@ -23,8 +23,11 @@ CONFIGS = {
     "paper": make_config("paper", height=H, width=W),  # its own 25 x 33 mesh, soft border
     "default": make_config("default", height=H, width=W, rows=7, cols=9),  # exact border
     "default-soft": make_config("default", height=H, width=W, rows=7, cols=9, border="soft"),
-    # 13 x 17: three multigrid levels (13 x 17, 7 x 9, 4 x 5), so the V-cycle is exercised
     "default-13x17": make_config("default", height=H, width=W, rows=13, cols=17),
+    # the multigrid preconditioner: three levels (13 x 17, 7 x 9, 4 x 5), so the V-cycle is
+    # exercised
+    "default-13x17-mg": make_config("default", height=H, width=W, rows=13, cols=17,
+                                    preconditioner="mg"),
 }
 PRESETS = sorted(CONFIGS)
 BOXES = [

@@ -1,5 +1,6 @@
-"""normal_mv is J^T J of `jaxwarp.energy.residuals`; the preconditioner is symmetric and exact on
-the face-free, line-free part H0."""
+"""normal_mv is J^T J of `jaxwarp.energy.residuals`; the preconditioners are symmetric positive
+definite, "h0" is exact on the face-free, line-free part H0 and the multigrid on a mesh that is its
+own coarsest level (lines and held links included)."""
 
 import jax
 import jax.numpy as jnp
@@ -9,7 +10,7 @@ import pytest
 from jaxwarp import make_config
 from jaxwarp.energy import frame_data, residuals, rows_bucket, stack_block
 from jaxwarp.solve import SlotAssigner, face_rel, make_preconditioner, normal_mv
-from jaxwarp.solve._normal import theta_blocks
+from jaxwarp.solve._normal import free_mask, theta_blocks
 
 H, W, R, C, FOCAL = 12, 16, 4, 5, 10.0
 T, F = 3, 2
@@ -110,29 +111,65 @@ def test_theta_blocks_are_the_diagonal_blocks(x64):
             np.testing.assert_allclose(got[t, k], cols[t, k, :, t, k].T, rtol=1e-10, atol=1e-9)
 
 
-def test_preconditioner_is_symmetric_positive_definite(x64):
+def _mask(cfg, y):
+    m = np.asarray(free_mask(cfg, jnp.float64))
+    return (y[0] * m, y[1])
+
+
+@pytest.mark.parametrize("kind", ["mg", "h0"])
+@pytest.mark.parametrize("border", ["exact", "soft"])
+def test_preconditioner_is_symmetric_positive_definite(x64, kind, border):
+    cfg = CFG.replace(border=border, preconditioner=kind)
+
     @jax.jit
     def forms(block, u, v):
-        M = make_preconditioner(block, CFG, face_rel(block))
+        M = make_preconditioner(block, cfg, face_rel(block))
         dot = lambda a, b: sum(jnp.vdot(x, y) for x, y in zip(a, b))  # noqa: E731
         return dot(u, M(v)), dot(M(u), v), dot(u, M(u)), dot(v, M(v))
 
-    uMv, Muv, uMu, vMv = map(float, forms(_block(), _random_y(4), _random_y(5)))
+    u, v = _mask(cfg, _random_y(4)), _mask(cfg, _random_y(5))
+    uMv, Muv, uMu, vMv = map(float, forms(_block(), u, v))
     np.testing.assert_allclose(uMv, Muv, rtol=1e-10)
     assert uMu > 0 and vMv > 0
 
 
-def test_preconditioner_inverts_h0_exactly(x64):
+@pytest.mark.parametrize("border", ["exact", "soft"])
+def test_preconditioner_inverts_h0_exactly(x64, border):
     # no faces, no lines: J^T J is H0 (smoothness, bending, boundary, temporal with the prev link)
-    # on X and the identity pin on theta, and M is its exact inverse
+    # on X and the identity pin on theta, and the "h0" M is its exact inverse (on the free
+    # unknowns with the exact border)
+    cfg = CFG.replace(border=border, preconditioner="h0")
     block = _block(faces=False, lines=False)
     assert float(jnp.sum(block.fw)) == 0.0 and float(block.tlink[0]) > 0
-    y = _random_y(6)
+    y = _mask(cfg, _random_y(6))
 
     @jax.jit
     def m_h(block, y):
         rel = face_rel(block)
-        return make_preconditioner(block, CFG, rel)(normal_mv(y, block, CFG, rel))
+        return make_preconditioner(block, cfg, rel)(normal_mv(y, block, cfg, rel))
+
+    for g, w in zip(m_h(block, y), y):
+        np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=1e-8, atol=1e-8)
+
+
+@pytest.mark.parametrize("border", ["exact", "soft"])
+def test_multigrid_inverts_the_vertex_block_with_lines_and_held_links(x64, border):
+    # 4 x 5 is small enough to be the multigrid's coarsest level, solved exactly: with lines (no
+    # faces) and links to a frame held after the block, M is the exact inverse of J^T J
+    cfg = CFG.replace(border=border, preconditioner="mg")
+    block = _block(faces=False, lines=True)
+    y = _mask(cfg, _random_y(7))
+    after_tl = jnp.zeros(T).at[T - 1].set(cfg.temporal)
+    after_coh = jnp.zeros((T, F)).at[T - 1, 0].set(cfg.coherence)
+
+    @jax.jit
+    def m_h(block, y):
+        rel = face_rel(block)
+        out, out_th = normal_mv(y, block, cfg, rel)
+        out = out + after_tl[:, None, None, None] * y[0]
+        out_th = out_th + after_coh[..., None] * jnp.array([2.0, 2.0, 1.0, 1.0]) * y[1]
+        M = make_preconditioner(block, cfg, rel, after_tlink=after_tl, after_coh=after_coh)
+        return M((out, out_th))
 
     for g, w in zip(m_h(block, y), y):
         np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=1e-8, atol=1e-8)

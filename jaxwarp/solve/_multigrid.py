@@ -34,6 +34,13 @@ mesh) and the faces are what the old preconditioner (`_h0`) left out; here they 
   bottom rows) are masked out on every level (the coarse grid keeps the mesh's border rows and
   columns, so P maps free coarse unknowns to free fine ones and the masks are consistent).
 
+Measured in bench/solve.py --preconditioners (1024x768, default preset, N = 30): 63 CG
+iterations against H0's 99, but 1.9x H0's wall time (one cycle costs about 3x an H0 solve), so
+H0 stays the default (`Config.preconditioner`). The iteration counts above (41-42) were measured
+with the cycle's own error estimate as the stopping test, which underestimates the error 5-13x
+(0.017-0.06 px left at tol 0.005 px on tests/test_solve_direct_reference.py's problems); the
+solve now also checks the estimate through H0 (`_normal.Preconditioner.estimate`).
+
 What this does not hold: a line the coarse grids miss (one between two coarse rows) can move as a
 whole, rigidly along its normal, at almost no cost in the energy, and no coarse function can
 represent that motion; those modes are what the remaining ~40 iterations are spent on (a test with

@@ -8,10 +8,13 @@ makes a matrix-free CG fast on a CPU. tests/test_solve_normal_operator.py proves
 taken from the residual functions by jax.linearize / jax.linear_transpose.
 
 The preconditioner (`Preconditioner`) is a block LDL^T factorisation of J^T J: the similarities
-are eliminated exactly per face and frame (their 4 x 4 blocks), and the vertex block, with the
-line term and the face term's diagonal in it, is approximately inverted by one multigrid V-cycle
-(`_multigrid`). The old preconditioner inverted only the face-free, line-free part H0 of the
-vertex block, exactly (`_h0`); `make_preconditioner(..., kind="h0")` still builds it.
+are eliminated exactly per face and frame (their 4 x 4 blocks), and the vertex block is inverted
+approximately by one of (`Config.preconditioner`): "h0", the exact inverse of its face-free,
+line-free part H0 (`_h0`; the default), or "mg", one multigrid V-cycle with the line term and the
+face term's diagonal in it (`_multigrid`): fewer CG iterations, but each costs about 3x more, so
+the solve is slower in wall time (bench/solve.py --preconditioners). With "mg" the stopping test
+also checks the error estimated through H0 (`Preconditioner.estimate`): the cycle alone
+underestimates the error on the modes it does not hold.
 
 With the exact border (`Config.border == "exact"`) the fixed border unknowns are masked out of the
 preconditioner's input and output; a CG started on the constraint then never leaves it.
@@ -385,7 +388,7 @@ def make_preconditioner(block: Block, cfg: Config, rel, sten: Stencil | None = N
     dt = block.fw.dtype
     mask = free_mask(cfg, dt)
     if kind is None:
-        kind = getattr(cfg, "preconditioner", "mg")
+        kind = getattr(cfg, "preconditioner", "h0")
     if after_tlink is None:
         after_tlink = jnp.zeros_like(block.tlink)
     if kind == "mg":
