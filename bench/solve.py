@@ -16,6 +16,7 @@ lines (bench/_problems.py), at the `paper` mesh (33x25) and the `default` mesh:
     python -m bench.solve                 # N = 30, 100, 300, 1000
     python -m bench.solve --quick         # N = 30, 100
     python -m bench.solve --preconditioners   # the multigrid against H0, in one run (below)
+    python -m bench.solve --jaxopt        # jaxopt's GaussNewton on the same residuals (bench extra)
 
 --preconditioners compares the two preconditioners of the vertex block (Config.preconditioner:
 "mg" the multigrid V-cycle, "h0" the exact inverse of the line- and face-free part) in the same
@@ -167,6 +168,54 @@ def compare_preconditioners(n: int, repeats: int, grid_n: int, stream_n: int):
               f"{st.converged} | {1e3 * dt / stream_n:.1f} |", flush=True)
 
 
+def jaxopt_gauss_newton(block, cfg, n, Xref, target=0.01, repeats=1):
+    """jaxopt's GaussNewton (unpreconditioned CG on J^T J, its default) on the same residual
+    functions, with the fewest Gauss-Newton steps (1, 2, 4, ... 32) whose answer is within
+    `target` px of the reference: (X, seconds, steps, error px)."""
+    import jaxopt
+
+    from jaxwarp.energy import residuals
+
+    def fun(y):
+        return jnp.concatenate([r.ravel() for r in residuals(y, block, cfg)])
+
+    y0 = identity_start(block)
+    for steps in (1, 2, 4, 8, 16, 32):
+        solver = jaxopt.GaussNewton(residual_fun=fun, maxiter=steps, tol=0.0)
+        run = jax.jit(lambda y: solver.run(y).params)
+        jax.block_until_ready(run(y0))  # compile
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            X, _ = run(y0)
+            jax.block_until_ready(X)
+            times.append(time.perf_counter() - t0)
+        X = np.asarray(X, np.float64)[:n]
+        err = float(np.abs(X - Xref).max())
+        if err <= target:
+            break
+    return X, float(np.median(times)), steps, err
+
+
+def compare_jaxopt(sizes, repeats):
+    """Ours against jaxopt's GaussNewton on the paper preset (soft border), same run."""
+    print(f"\n## jaxopt GaussNewton against ours: paper preset, 1024x768 "
+          f"(load {os.getloadavg()[0]:.1f})")
+    print("| N | ours ms/frame | ours error px | jaxopt ms/frame | jaxopt error px |"
+          " jaxopt GN steps | jaxopt / ours |")
+    print("|---|---|---|---|---|---|---|")
+    for n in sizes:
+        cfg, data = problem(n, "paper")
+        block = build(cfg, data, jnp.float32)
+        sol, _, steady, _ = timed_solve(block, cfg, repeats)
+        Xref, _ = reference(block, cfg, n, direct_ok=n <= 30)
+        err = float(np.abs(np.asarray(sol.X, np.float64)[:n] - Xref).max())
+        _, dt, steps, err_j = jaxopt_gauss_newton(block, cfg, n, Xref, repeats=repeats)
+        print(f"| {n} | {1e3 * steady / n:.2f} | {err:.4f} | {1e3 * dt / n:.2f} | {err_j:.4f} | "
+              f"{steps}{'' if err_j <= 0.01 else ' (not within 0.01 px)'} | "
+              f"{dt / steady:.1f}x |", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="N = 30 and 100 only")
@@ -182,7 +231,14 @@ def main():
     ap.add_argument("--pc-n", type=int, default=30, help="--preconditioners: full mode's N")
     ap.add_argument("--grid-n", type=int, default=8, help="--preconditioners: the grid's N")
     ap.add_argument("--stream-n", type=int, default=40, help="--preconditioners: the stream")
+    ap.add_argument("--jaxopt", action="store_true",
+                    help="ours against jaxopt's GaussNewton, paper preset (only that)")
     args = ap.parse_args()
+    if args.jaxopt:
+        print(f"# bench/solve.py --jaxopt ({platform.processor() or platform.machine()}, "
+              f"{os.cpu_count()} cores, jax {jax.__version__})")
+        compare_jaxopt(args.sizes or [30], args.repeats)
+        return
     if args.preconditioners:
         print(f"# bench/solve.py --preconditioners ({platform.processor() or platform.machine()}, "
               f"{os.cpu_count()} cores, jax {jax.__version__})")
