@@ -115,11 +115,19 @@ def _solve_row(cfg, data, n, repeats, Xref=None):
                 est=float(sol.error_px), ok=bool(sol.ok))
 
 
-def compare_preconditioners(n: int, repeats: int, grid_n: int, stream_n: int):
+def compare_preconditioners(n: int, repeats: int, grid_n: int, stream_n: int,
+                            parts=("full", "grid", "stream")):
     """The multigrid against H0, every number of one kind beside the other's from the same run."""
-    from jaxwarp.solve import MeshSolver
-
     kinds = ("h0", "mg")
+    if "full" in parts:
+        _compare_full(kinds, n, repeats)
+    if "grid" in parts:
+        _compare_grid(kinds, grid_n)
+    if "stream" in parts:
+        _compare_stream(kinds, stream_n)
+
+
+def _compare_full(kinds, n, repeats):
     print(f"\n## preconditioners: full, default preset, 1024x768, N = {n} "
           f"(load {os.getloadavg()[0]:.1f})")
     print("| preconditioner | CG iterations | solve ms/frame | ratio to h0 | compile s |"
@@ -134,6 +142,8 @@ def compare_preconditioners(n: int, repeats: int, grid_n: int, stream_n: int):
         print(f"| {k} | {r['it']} | {r['ms']:.2f} | {r['ms'] / rows['h0']['ms']:.2f} | "
               f"{r['compile']:.1f} | {r['err']:.4f} | {r['est']:.4f} | {r['ok']} |", flush=True)
 
+
+def _compare_grid(kinds, grid_n):
     print(f"\n## preconditioners over a weight grid: full, default mesh, N = {grid_n} "
           f"(load {os.getloadavg()[0]:.1f}); CG iterations (ms/frame)")
     print("| lambda_l | lambda_f | lambda_t | h0 | mg | mg/h0 time |")
@@ -149,6 +159,10 @@ def compare_preconditioners(n: int, repeats: int, grid_n: int, stream_n: int):
                            for k in kinds)
               + f" | {r['mg']['ms'] / r['h0']['ms']:.2f} |", flush=True)
 
+
+def _compare_stream(kinds, stream_n):
+    from jaxwarp.solve import MeshSolver
+
     print(f"\n## preconditioners, sequential K = 8 stream (warm-started), default preset, "
           f"{stream_n} frames (load {os.getloadavg()[0]:.1f})")
     print("| preconditioner | solves | CG iterations per solve | max error px | converged |"
@@ -163,7 +177,7 @@ def compare_preconditioners(n: int, repeats: int, grid_n: int, stream_n: int):
             s.push(fd)
         list(s.finish())
         dt = time.perf_counter() - t0
-        st = s.stats()
+        st = s.stats
         print(f"| {k} | {st.solves} | {st.iterations_per_solve:.1f} | {st.max_error_px:.4f} | "
               f"{st.converged} | {1e3 * dt / stream_n:.1f} |", flush=True)
 
@@ -231,6 +245,8 @@ def main():
     ap.add_argument("--pc-n", type=int, default=30, help="--preconditioners: full mode's N")
     ap.add_argument("--grid-n", type=int, default=8, help="--preconditioners: the grid's N")
     ap.add_argument("--stream-n", type=int, default=40, help="--preconditioners: the stream")
+    ap.add_argument("--pc-parts", nargs="*", default=["full", "grid", "stream"],
+                    help="--preconditioners: which comparisons (full, grid, stream)")
     ap.add_argument("--jaxopt", action="store_true",
                     help="ours against jaxopt's GaussNewton, paper preset (only that)")
     args = ap.parse_args()
@@ -242,7 +258,8 @@ def main():
     if args.preconditioners:
         print(f"# bench/solve.py --preconditioners ({platform.processor() or platform.machine()}, "
               f"{os.cpu_count()} cores, jax {jax.__version__})")
-        compare_preconditioners(args.pc_n, args.repeats, args.grid_n, args.stream_n)
+        compare_preconditioners(args.pc_n, args.repeats, args.grid_n, args.stream_n,
+                                args.pc_parts)
         return
     sizes = args.sizes or ([30, 100] if args.quick else [30, 100, 300, 1000])
     print(f"# bench/solve.py  ({platform.processor() or platform.machine()}, "
