@@ -43,7 +43,7 @@ import numpy as np  # noqa: E402
 from bench._problems import problem  # noqa: E402
 
 from jaxwarp.energy import rows_bucket, stack_block  # noqa: E402
-from jaxwarp.testing import assemble, paper_parameters, unflatten  # noqa: E402
+from jaxwarp.testing import assemble, direct_solve, free_columns, paper_parameters, unflatten  # noqa: E402
 from jaxwarp.solve import SlotAssigner, identity_start, solve_block, time_bucket  # noqa: E402
 from jaxwarp.energy import bucket  # noqa: E402
 
@@ -75,11 +75,8 @@ def timed_solve(block, cfg, repeats):
 def reference(block32, cfg, n, direct_ok):
     """float64 optimum: direct sparse solve (small N), or our PCG in float64 to 1e-9 px."""
     if direct_ok:
-        import scipy.sparse.linalg as spl
-
         A, b = assemble(block32, cfg)
-        y = spl.spsolve((A.T @ A).tocsc(), A.T @ b)
-        X, _ = unflatten(y, block32)
+        X, _ = unflatten(direct_solve(A, b, free_columns(block32, cfg)), block32)
         return X[:n], "direct"
     b64 = jax.tree.map(lambda a: a.astype(jnp.float64) if a.dtype == jnp.float32 else a, block32)
     cfg64 = cfg.replace(tol_px=1e-9, max_iters=4000)
