@@ -1,7 +1,6 @@
 """The exact border (Config.border = "exact"): with a face pulling at a corner, the border
 vertices' normal coordinates stay exactly on the frame border, where the soft border lets them go."""
 
-import jax.numpy as jnp
 import numpy as np
 import pytest
 

@@ -428,7 +428,6 @@ def _dense_frames(coef):
 
 
 def make_coarsest(coef, mass, tlink, mask) -> Coarsest:
-    T = coef.shape[1]
     n = coef[0, 0].size // 2
     Dn = _dense_frames(coef)
     m = mask.reshape(-1)
