@@ -41,3 +41,12 @@ def test_matches_the_paper_on_absolute_positions():
                   + np.sum(V[:, 0, :, 1] ** 2) + np.sum((V[:, -1, :, 1] - 12) ** 2))
     lr, tb = boundary_residual(jnp.asarray(X, jnp.float32), CFG)
     np.testing.assert_allclose(float(jnp.sum(lr**2) + jnp.sum(tb**2)), want, rtol=1e-5)
+
+
+def test_exact_border_has_no_soft_term():
+    # with the exact border the solver fixes these coordinates; the soft term weighs nothing
+    cfg = make_config("paper", height=12, width=16, rows=3, cols=3, boundary=9.0, border="exact")
+    X = np.ones((1, 3, 3, 2))
+    lr, tb = boundary_residual(jnp.asarray(X, jnp.float32), cfg)
+    assert lr.shape == (1, 2, 3) and tb.shape == (1, 2, 3)
+    assert float(jnp.abs(lr).max()) == 0.0 and float(jnp.abs(tb).max()) == 0.0
