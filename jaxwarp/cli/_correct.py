@@ -28,7 +28,8 @@ from ._io import Meta, Sink, check_paths, open_source
 from ._signals import Checkpoints, check
 from ._undistort import make_undistorter
 
-__all__ = ["cmd_correct", "make_corrector", "check_options", "debug_every", "timings_line"]
+__all__ = ["cmd_correct", "correct_one", "make_corrector", "check_options", "debug_every",
+           "timings_line"]
 
 
 def debug_every(n_frames: int | None, every: int | None) -> int:
@@ -104,16 +105,9 @@ def cmd_correct(args) -> int:
         observers.append(debug)
     corrector = make_corrector(args, observers=observers, keep_frames=False,
                                n_frames=src.n or None)
-    sink = Sink(out, src, args)
     t0 = time.perf_counter()
     try:
-        with warnings.catch_warnings():  # said once below, in the command line's words
-            warnings.filterwarnings("ignore", "jaxwarp: the mesh solve", RuntimeWarning)
-            encode_s = _run(corrector, src, sink, und, focal_at, inp)
-        sink.close()
-    except BaseException:
-        sink.abort()
-        raise
+        sink, encode_s = correct_one(corrector, src, out, args, und, focal_at)
     finally:
         observers[0].close()
     st = corrector.stats
@@ -133,6 +127,27 @@ def cmd_correct(args) -> int:
         print("jaxwarp: " + timings_line({**st.seconds, "encode": encode_s}, st.frames_out,
                                          time.perf_counter() - t0), file=sys.stderr)
     return 0
+
+
+def correct_one(corrector, src, out: str, args, und, focal_at, *,
+                threads: int | None = None) -> tuple[Sink, float]:
+    """One video or image sequence through `corrector` into `out`: the loop of `jaxwarp
+    correct`, shared with `jaxwarp batch` (whose workers keep one corrector from video to
+    video). The output appears only when it is complete; on any failure or interruption the
+    partial files are removed. `threads`: OpenCV's and onnxruntime's threads beside the solve
+    (None: half this process's cores; a batch worker gives its share). The solver's
+    non-convergence is left to the caller to say (`corrector.stats.converged`). Returns the
+    sink and the seconds spent encoding."""
+    sink = Sink(out, src, args)
+    try:
+        with warnings.catch_warnings():  # said once by the caller, in its own words
+            warnings.filterwarnings("ignore", "jaxwarp: the mesh solve", RuntimeWarning)
+            encode_s = _run(corrector, src, sink, und, focal_at, args.input, threads=threads)
+        sink.close()
+    except BaseException:
+        sink.abort()
+        raise
+    return sink, encode_s
 
 
 _ORDER = ("decode", "perception", "frame data", "solve", "frames again", "render", "encode")
@@ -158,7 +173,8 @@ def timings_line(seconds: dict, frames: int, wall_s: float) -> str:
             f"({1e3 / per if per > 0 else 0:.1f} fps over {frames} frames)")
 
 
-def _run(corrector, src, sink, und, focal_at, inp: str, *, staged: bool = True) -> float:
+def _run(corrector, src, sink, und, focal_at, inp: str, *, staged: bool = True,
+         threads: int | None = None) -> float:
     """Every frame through the corrector (`Corrector.run`: with `staged`, decoding, perception
     and the solve each in a thread of its own, rendering on this one) and each corrected frame
     to the sink, encoded in a thread too; full mode: the frames again for the second pass.
@@ -189,10 +205,11 @@ def _run(corrector, src, sink, und, focal_at, inp: str, *, staged: bool = True) 
         sink.write(rec)
         clock.add("encode", time.perf_counter() - t)
 
+    if staged:
+        threads = threads or _perception_threads()
     try:
         with contextlib.closing(corrector.run(inputs(), frames_again=again, staged=staged,
-                                              threads=_perception_threads() if staged else None
-                                              )) as records:
+                                              threads=threads if staged else None)) as records:
             for rec in records:
                 check()
                 write(rec)
