@@ -49,6 +49,12 @@ class Config:
         line_taper_inner, line_taper_outer: the line weight near each face, in units of the face
             region's radius from its centre (1 = the region's edge): none up to inner, all of
             it from outer on, a smooth ramp between (`energy.line_taper`; 0, 0: no taper).
+        border: "exact" keeps the frame border fixed in the solve (x of the left and right
+            columns, y of the top and bottom rows stay on the border: 0 px by construction);
+            "soft" is the paper's Eq. boundary_cost with weight `boundary`.
+        preconditioner: the CG preconditioner of the solve's vertex block: "h0" (the exact
+            inverse of its line- and face-free part) or "mg" (a multigrid V-cycle with the lines
+            and faces in it: fewer iterations, slower in wall time; bench/solve.py).
     """
 
     height: int
@@ -70,6 +76,8 @@ class Config:
     normalise: bool = False
     line_taper_inner: float = 0.0
     line_taper_outer: float = 0.0
+    border: str = "exact"
+    preconditioner: str = "h0"
 
     def __post_init__(self):
         # every check names its field: a Config built by hand is checked like make_config's
@@ -126,7 +134,7 @@ class Config:
 
 _PAPER = dict(
     face=4.0, smooth=1.0, edge=2.0, boundary=4.0, line=64.0, coherence=4.0, temporal=16.0,
-    scale=1.0, region_softness=0.0,
+    scale=1.0, region_softness=0.0, border="soft",
 )
 
 # Ours. The weights are normalised (`normalise`): the face term per unit area of each face

@@ -30,7 +30,7 @@ from .._config import Config
 from ..energy import Block, residuals
 from ._cache import Exported, variants
 from ._normal import FaceGeometry, Preconditioner, Stencil, face_rel, face_window
-from ._normal import make_preconditioner, normal_mv, stencil
+from ._normal import free_mask, make_preconditioner, normal_mv, stencil
 from ._pcg import NormalPCG, pcg
 
 __all__ = ["BlockSolution", "HeldAfter", "held_after", "solve_block", "identity_start", "host_start",
@@ -158,7 +158,9 @@ def _make_data(block: Block, cfg: Config, window=None, after: HeldAfter | None =
     rel = face_rel(block, window)
     if after is None:
         after = held_after(block, cfg)
-    return _Data(block, after, rel, stencil(block, cfg, rel), make_preconditioner(block, cfg, rel))
+    sten = stencil(block, cfg, rel)
+    return _Data(block, after, rel, sten,
+                 make_preconditioner(block, cfg, rel, sten, after_tlink=after.tlink, after_coh=after.coh))
 
 
 def _fn(y: Solution, args: tuple[Block, HeldAfter], cfg: Config):
@@ -179,6 +181,10 @@ def _mv(y: Solution, data: _Data, cfg: Config):
 
 def _pc(y: Solution, data: _Data):
     return data.precond(y)
+
+
+def _est(y: Solution, data: _Data):
+    return data.precond.estimate(y)
 
 
 class _NewtonState(eqx.Module):
@@ -274,8 +280,9 @@ def lower_solve_block(block: Block, y0: Solution, cfg: Config, *,
 @functools.partial(jax.jit, static_argnames=("cfg", "window"))
 def _solve(block: Block, y0: Solution, after: HeldAfter, cfg: Config, window) -> BlockSolution:
     data = _make_data(block, cfg, window, after)
+    y0 = (y0[0] * free_mask(cfg, y0[0].dtype), y0[1])  # the exact border: start on the border
     lin = NormalPCG(matvec=functools.partial(_mv, cfg=cfg), precond=_pc, data=data,
-                    tol=cfg.tol_px, max_steps=cfg.max_iters)
+                    tol=cfg.tol_px, max_steps=cfg.max_iters, estimate=_est)
     solver = _GaussNewton(rtol=0.0, atol=cfg.tol_px, linear_solver=lin)
     fn = functools.partial(_fn, cfg=cfg)
     args = (block, after)
@@ -284,7 +291,7 @@ def _solve(block: Block, y0: Solution, after: HeldAfter, cfg: Config, window) ->
     # An independent check of the answer: the preconditioned gradient estimates the error left.
     _, vjp = jax.vjp(lambda y: fn(y, args), sol.value)
     grad = vjp(fn(sol.value, args))[0]
-    err = jnp.max(jnp.abs(data.precond(grad)[0]))
+    err = jnp.max(jnp.abs(data.precond.estimate(grad)[0]))
     finite = jnp.all(jnp.isfinite(X)) & jnp.all(jnp.isfinite(theta)) & jnp.isfinite(err)
     ok = finite & (err <= 2.0 * cfg.tol_px) & (sol.result == optx.RESULTS.successful)
     X0, th0 = identity_start(block)
@@ -326,7 +333,7 @@ def _linear(block: Block, rhs: Solution, after: HeldAfter, cfg: Config, window):
     data = _make_data(block, cfg, window, after)
     zero = jax.tree.map(jnp.zeros_like, rhs)
     x, steps, _ = pcg(lambda y: _mv(y, data, cfg), lambda y: _pc(y, data), rhs, zero,
-                      tol=cfg.tol_px, max_steps=cfg.max_iters)
+                      tol=cfg.tol_px, max_steps=cfg.max_iters, estimate=lambda y: _est(y, data))
     return x[0], x[1], steps
 
 
