@@ -18,7 +18,9 @@ from jaxwarp.solve import SlotAssigner
 from jaxwarp.solve import paper_similarity
 
 H, W, FOCAL = 120, 160, 70.0
-CFG = make_config("default", height=H, width=W, rows=7, cols=9)
+# the soft border: the whole energy is one least-squares problem (the exact border removes
+# unknowns; the change of variables is the same either way)
+CFG = make_config("default", height=H, width=W, rows=7, cols=9, border="soft")
 BOXES = [
     [(0, 12.0, 14.0, 42.0, 50.0), (1, 112.0, 60.0, 140.0, 92.0)],
     [(0, 15.0, 14.0, 45.0, 50.0), (1, 110.0, 61.0, 138.0, 93.0)],
