@@ -156,8 +156,12 @@ _PAPER = dict(
 _DEFAULT = dict(
     face=32.0, smooth=1.0, edge=2.0, boundary=1024.0, line=11585.2, coherence=22.627,
     temporal=181.02, scale=1e-3, region_softness=1.0, normalise=True, line_taper_inner=1.0,
-    line_taper_outer=4.25,
+    line_taper_outer=4.25, preconditioner="mg", max_iters=800,
 )
+# The multigrid preconditioner holds the stiff line term that these weights make: on held-out
+# scenes at 640x480 it takes 66-81 CG iterations where H0 takes 319-404, 0.67-0.83x the time,
+# and at 1920x1080 it converges (116 iterations) where H0 stops unconverged at 400 with a
+# 172 px error left. max_iters 800 leaves room on harder scenes (bench/RESULTS.md section 2).
 
 PRESETS = {"paper": _PAPER, "default": _DEFAULT}
 TOL_PX_640 = 5e-3  # the default preset's tol_px up to 640 px on the long side (`make_config`)
