@@ -1,12 +1,4 @@
-"""Shared fixtures for the energy and solver tests.
-
-The suite solves the default preset with the H0 preconditioner unless a test is marked
-`multigrid` or asks for a preconditioner itself: the preconditioner changes the way to the
-minimum, not the minimum (tests/test_solve_direct_reference.py and test_solve_exact_border.py
-hold both to a direct solve, test_solve_normal_operator.py checks both are SPD), and the
-multigrid's program takes about twice as long to compile, which on 2 cores is most of a cold
-test run. Tests in subprocesses (the CLI's, batch workers) run the default as shipped.
-"""
+"""Shared fixtures for the energy and solver tests."""
 
 import dataclasses
 
@@ -16,14 +8,6 @@ import pytest
 
 from jaxwarp import make_config
 from jaxwarp.energy import frame_data, stack_block
-
-
-@pytest.fixture(autouse=True)
-def _h0_unless_multigrid(request, monkeypatch):
-    if request.node.get_closest_marker("multigrid") is None:
-        from jaxwarp import _config
-
-        monkeypatch.setitem(_config._DEFAULT, "preconditioner", "h0")
 
 
 @pytest.fixture

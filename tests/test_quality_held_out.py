@@ -16,8 +16,6 @@ from jaxwarp.energy import frame_data
 from jaxwarp.solve import solve_meshes
 from jaxwarp.synthetic import held_out
 
-pytestmark = pytest.mark.multigrid  # the default preset as shipped
-
 
 @pytest.fixture(scope="module")
 def result():
