@@ -477,7 +477,7 @@ def write_outputs(rows, meta, out, stem):
     plot(rows, os.path.join(out, stem + ".png"))
     md = [f"# Lookahead latency against quality ({'quick' if meta['quick'] else 'full'} run)", "",
           f"`{meta['cmd']}` at commit {meta.get('commit', 'unknown')} — {meta['n']} frames per scene at 640x480, default preset (65 x 49 mesh, "
-          f"lambda_t 128, tol {jaxwarp.Config.tol_px:g} px), {meta['cores']} cores, load average "
+          f"tol {jaxwarp.Config.tol_px:g} px), {meta['cores']} cores, load average "
           f"{meta['load0']:.1f} at start and {meta['load1']:.1f} at the end, {meta['seconds'] / 60:.0f} "
           f"min (a load above the core count inflates the compute times).", "",
           "Latency is the lookahead only (K frames at 30 fps; shih-fir: the FIR's 3-frame delay); the "
