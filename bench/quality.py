@@ -11,7 +11,8 @@ and lines. For each set, preset and mode (`full`, and `sequential` with K = 8):
   (the parts from 1.25 to 2 head radii), over all of the set's lines and frames, px;
 - wobble p99 over all vertices and frames, px; border, the largest over the set, px.
 
-Then the held-out set rendered at 640x480, 1920x1080 and 3840x2160 (`full`; the weights are
+Then the held-out set rendered at 640x480, 1920x1080 and 3840x2160, and at 640x360 and
+1920x1440 to separate the frame's size from its aspect ratio (`full`; the weights are
 normalised, so the face error should not change), no faces -> identity in every mode, and the
 targets. Writes bench/results/quality.md.
 
@@ -84,6 +85,9 @@ def main():
     ap.add_argument("--no-resolutions", action="store_true")
     ap.add_argument("--only-resolutions", action="store_true",
                     help="only the held-out set at three frame sizes")
+    ap.add_argument("--sizes", default="640x480,1920x1080,3840x2160,640x360,1920x1440",
+                    help="frame sizes of the held-out set's size check (WxH,...); each is compared "
+                         "with the first size and with the first size of its own aspect ratio")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
                                                   "quality.md"))
     args = ap.parse_args()
@@ -132,21 +136,27 @@ def main():
         out.append(f"- {mode}: " + "; ".join(parts))
 
     if not args.quick and not args.no_resolutions:
-        out += ["", "The held-out set at three frame sizes (`full`, default preset; the same "
-                "specs rendered at each size, the mesh 64 cells across the long side):", "",
-                "| size | mesh | face error mean | worst scene | far-line bend p95 px | "
-                "beside-face bend p95 px | wobble p99 px | CG iterations (scene 0) | s |",
-                "|---|---|---|---|---|---|---|---|---|"]
-        base = None
-        for w, h in ((640, 480), (1920, 1080), (3840, 2160)):
+        out += ["", "The held-out set at several frame sizes (`full`, default preset; the same "
+                "specs rendered at each size, the mesh 64 cells across the long side; against the "
+                "first size, and against the first size of the same aspect ratio, where the heads "
+                "sit in the same places):", "",
+                "| size | mesh | face error mean | vs first | vs same aspect | worst scene | "
+                "far-line bend p95 px | beside-face bend p95 px | wobble p99 px | "
+                "CG iterations (scene 0) | s |",
+                "|---|---|---|---|---|---|---|---|---|---|---|"]
+        base, by_aspect = None, {}
+        for size in args.sizes.split(","):
+            w, h = (int(v) for v in size.split("x"))
             scenes = sets["held-out"] if (w, h) == (640, 480) else [
                 held_out.scene(i, w, h, n, pixels=False) for i in range(n_ho)]
             s, _, sec = run_set(scenes, "default", "full")
             cfg = E.config(scenes[0])
             iters = E.cg_iterations(cfg, E.frame_datas(cfg, scenes[0]))
             base = base or s["face_error"]
-            out.append(f"| {w}x{h} | {cfg.cols}x{cfg.rows} | {s['face_error']:.3f} "
-                       f"({100 * (s['face_error'] / base - 1):+.1f} %) | {s['face_worst']:.3f} | "
+            same = by_aspect.setdefault(round(w / h, 3), s["face_error"])
+            out.append(f"| {w}x{h} | {cfg.cols}x{cfg.rows} | {s['face_error']:.3f} | "
+                       f"{100 * (s['face_error'] / base - 1):+.1f} % | "
+                       f"{100 * (s['face_error'] / same - 1):+.1f} % | {s['face_worst']:.3f} | "
                        f"{s['far_bend']:.3f} | {s['beside_bend']:.3f} | {s['wobble']:.3f} | "
                        f"{iters} | {sec:.0f} |")
             print(out[-1], flush=True)

@@ -19,11 +19,16 @@ border or the line handling change.
     python -m bench.tune                       # 6 scenes x 48 frames, 3 rounds (~1 h on 2 cores)
     python -m bench.tune --scenes 3 --frames 24 --rounds 1     # a quick look
     python -m bench.tune --params face,line --set temporal=128  # some fields, others fixed
+    python -m bench.tune --grid face=48,64 --grid temporal=181,256 --rounds 0   # a grid only
+
+With `--grid` the product of the listed values is scored first (the other fields at their
+start values), and the coordinate search, if `--rounds` > 0, starts from the grid's best.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import os
 import time
@@ -104,6 +109,25 @@ def search(scenes, start: dict, params: list[str], rounds: int, log,
     return best, best_sum
 
 
+def grid_search(scenes, start: dict, grid: dict, log) -> tuple[dict, dict]:
+    """Score every combination of the `grid` values (a dict field -> list), the other fields at
+    `start`; return the best by `objective` and its summary."""
+    best, best_sum, best_obj = None, None, math.inf
+    for values in itertools.product(*grid.values()):
+        trial = dict(start, **dict(zip(grid, values)))
+        t0 = time.perf_counter()
+        s = evaluate(scenes, trial, log)
+        obj = objective(s)
+        log(f"grid {', '.join(f'{k}={v:.4g}' for k, v in zip(grid, values))}: {_fmt(s)}; "
+            f"score {obj:.4f} ({time.perf_counter() - t0:.0f} s)")
+        if obj < best_obj:
+            best, best_sum, best_obj = trial, s, obj
+    if best is None:  # nothing converged
+        best, best_sum = dict(start), evaluate(scenes, start, log)
+    log(f"grid best: {best}; score {best_obj:.4f}")
+    return best, best_sum
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--scenes", type=int, default=training.COUNT, help="training scenes 0 .. n-1")
@@ -113,12 +137,21 @@ def main():
                     "line_taper_outer", help="Config fields to tune")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="start value of a field (repeatable); default: the default preset")
+    ap.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2,...",
+                    help="score the product of these values first (repeatable)")
+    ap.add_argument("--limits", default="",
+                    help="the score's limits, e.g. far_bend=0.125,wobble=0.06 (default: LIMITS)")
     ap.add_argument("--budget", type=float, default=math.inf,
                     help="stop the search after this many seconds (default: no limit)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
                                                   "tune.md"))
     args = ap.parse_args()
     params = [p for p in args.params.split(",") if p]
+    for item in filter(None, args.limits.split(",")):
+        k, _, v = item.partition("=")
+        if k not in LIMITS:
+            raise SystemExit(f"--limits: unknown metric {k!r}; choose from {sorted(LIMITS)}")
+        LIMITS[k] = float(v)
     start = {k: v for k, v in PRESETS["default"].items() if k in params or k in LOG_FIELDS}
     for item in args.set:
         k, _, v = item.partition("=")
@@ -132,16 +165,27 @@ def main():
         lines.append(msg)
 
     log(f"# bench/tune.py --scenes {args.scenes} --frames {args.frames} --rounds {args.rounds} "
-        f"--params {args.params} --budget {args.budget:g}" + "".join(f" --set {s}" for s in args.set))
+        f"--params {args.params} --budget {args.budget:g}"
+        + "".join(f" --grid {g}" for g in args.grid)
+        + (f" --limits {args.limits}" if args.limits else "") + "".join(f" --set {s}" for s in args.set))
     log(f"commit {git_commit()}, load {os.getloadavg()[0]:.1f}; training scenes 0-"
         f"{args.scenes - 1}, 640x480, limits {LIMITS}")
     scenes = [training.scene(i, 640, 480, args.frames, pixels=False) for i in range(args.scenes)]
     cfg0 = E.config(scenes[0], **start)
     log(f"fast solve against full mode: {E.check_fast(cfg0, E.frame_datas(cfg0, scenes[0])):.1e} px")
     t0 = time.perf_counter()
-    best, summary = search(scenes, start, params, args.rounds, log, args.budget)
+    start0 = dict(start)
+    if args.grid:
+        grid = {}
+        for item in args.grid:
+            k, _, v = item.partition("=")
+            grid[k] = [float(x) for x in v.split(",") if x]
+        start, summary = grid_search(scenes, start, grid, log)
+        best = start
+    if args.rounds > 0 or not args.grid:
+        best, summary = search(scenes, start, params, args.rounds, log, args.budget)
     iters = []
-    for ov in (start, best):
+    for ov in (start0, best):
         cfg = [E.config(sc, **ov) for sc in scenes[:3]]
         iters.append([E.cg_iterations(c, E.frame_datas(c, sc)) for c, sc in zip(cfg, scenes)])
     log(f"\nbest after {time.perf_counter() - t0:.0f} s: {best}")
