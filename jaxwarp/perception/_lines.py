@@ -5,16 +5,29 @@ As in the paper, both end points of every detected segment (a *fragment*) are tr
 and backward; a fragment is kept while both forward-backward errors are within ``max_fb_error``
 (2 px) and its orientation changes by at most ``max_angle_change`` (1 degree) between adjacent
 frames, and dropped otherwise. New fragments are detected every ``detect_every`` frames, on a
-grey image downscaled so its longer side is at most ``detect_side``, and added where they do not
-duplicate a tracked one.
+grey image downscaled so its longer side is at most ``detect_side``.
+
+**Forgetting.** A fragment is one detection carried forward by the flow, and it is forgotten
+``forget_after`` frames (D) after that detection: a line stays only while detections keep
+confirming it. With merging, every detected fragment is kept, and it replaces the tracked
+fragments that lie within it (a detection that covers a tracked fragment confirms it, with its
+fresh end points); a tracked fragment longer than a later detection stays beside it until its
+own D frames are over. So no fragment's fate depends on anything before its detection, and the
+tracker's fragments at frame t are a function of frames t - D + 1 .. t alone.
 
 Every frame the fragments are then merged into lines (``jaxwarp.perception._merge``: collinear
 fragments across small gaps and across heads, one total-least-squares line each), and each
 merged line is emitted as segments lying exactly on its line, so that the line term gives the
-whole line one direction. A merged line keeps its id from frame to frame: it takes the id of the
-previous frame's line that most of its fragments (by length) belonged to, and fragments that
-were on one line stay joined with tolerances widened by ``merge_hold`` (no flicker between
-merged and split).
+whole line one direction. Fragments that were on one line, at the strict tolerances, in one of
+the last ``merge_memory`` frames (H) stay joined with tolerances widened by ``merge_hold`` (no
+flicker between merged and split); a detected fragment inherits that memory from the longest
+tracked fragment it covers or overlaps. The memory is of the strict merges of those H frames
+only, so the merged lines at frame t are a function of frames t - D - H + 1 .. t
+(``LineTracker.window``): a tracker started at frame s (a multiple of ``detect_every``) emits the
+lines of one that has run from frame 0, given the same frames and excluded regions, from frame
+s + window on. A merged line keeps its id from frame to frame: it takes the id of the previous
+frame's line that most of its fragments (by length) belonged to (ids are labels: two trackers
+number them apart).
 """
 
 from __future__ import annotations
@@ -26,7 +39,7 @@ import cv2
 import numpy as np
 
 from ._frames import FlowFrame, as_rgb, lk_forward_backward
-from ._merge import candidate_pairs, fit_lines, line_segments, merge_fragments, near_region, region_integral
+from ._merge import _components, candidate_pairs, fit_lines, line_segments, merge_fragments, near_region, region_integral
 
 __all__ = ["LineTracker", "split_outside"]
 
@@ -104,12 +117,20 @@ class LineTracker:
     (``line_segments``): gaps of at most ``bridge_gap`` px (default 10 % of the shorter side) that
     touch no excluded pixel are bridged, and an end within ``bridge_gap`` of the frame border is
     extended to it. ``merge_hold`` >= 1 widens the tolerances for fragments that were on one line
-    in the previous frame. With merging, fragments down to ``merge_min_length`` px (default half
-    of ``min_length``) are tracked while they lie on a line at least ``min_length`` long, and a
-    detection replaces the tracked fragments it covers, so lines regain what tracking lost.
+    (at the strict tolerances) in one of the last ``merge_memory`` frames. With merging,
+    fragments down to ``merge_min_length`` px (default half of ``min_length``) are emitted while
+    they lie on a line at least ``min_length`` long, and a detection replaces the tracked
+    fragments it covers, so lines regain what tracking lost.
+
+    ``forget_after`` (D, frames) is how long a fragment lives after the detection it comes from:
+    one that no later detection has covered for D frames is dropped (a multiple of
+    ``detect_every`` drops it on a detection's frame, so a line that is still there is detected
+    again in the same frame). ``window`` is then the frames that the lines of a frame depend on
+    (see the module docstring).
 
     ``fragments`` and ``fragment_ids`` hold the tracked fragments, ``fragment_lines`` the line id
-    of each; ``merge_ms`` is the time the last update spent merging, in milliseconds.
+    of each, ``fragment_born`` the frame (counted from the tracker's first) of the detection each
+    comes from; ``merge_ms`` is the time the last update spent merging, in milliseconds.
     """
 
     min_length: float | None = None
@@ -128,6 +149,8 @@ class LineTracker:
     bridge_gap: float | None = None
     merge_hold: float = 1.5
     merge_min_length: float | None = None
+    forget_after: int = 24
+    merge_memory: int = 6
 
     def __post_init__(self) -> None:
         if self.detector not in ("lsd", "fld"):
@@ -140,6 +163,12 @@ class LineTracker:
             raise ValueError(f"merge_hold must be >= 1, got {self.merge_hold!r}")
         if self.max_lines is not None and (int(self.max_lines) != self.max_lines or self.max_lines < 0):
             raise ValueError(f"max_lines must be an integer >= 0, got {self.max_lines!r}")
+        if not (isinstance(self.detect_every, (int, np.integer)) and self.detect_every >= 1):
+            raise ValueError(f"detect_every must be an integer >= 1, got {self.detect_every!r}")
+        if not (isinstance(self.forget_after, (int, np.integer)) and self.forget_after >= 1):
+            raise ValueError(f"forget_after must be an integer >= 1, got {self.forget_after!r}")
+        if not (isinstance(self.merge_memory, (int, np.integer)) and self.merge_memory >= 1):
+            raise ValueError(f"merge_memory must be an integer >= 1, got {self.merge_memory!r}")
         self._det = None
         self.reset()
 
@@ -148,9 +177,11 @@ class LineTracker:
         self.fragments = np.zeros((0, 4))
         self.fragment_ids = np.zeros(0, np.int64)
         self.fragment_lines = np.zeros(0, np.int64)
+        self.fragment_born = np.zeros(0, np.int64)
         self.lines = np.zeros((0, 4))
         self.ids = np.zeros(0, np.int64)
-        self._line_of: dict[int, int] = {}
+        self._line_of: dict[int, int] = {}  # fragment id -> its line's id (ids only)
+        self._memory = np.full((0, self.merge_memory), -1, np.int64)  # strict labels, last H frames
         self.merge_ms = 0.0
         self._prev: FlowFrame | None = None
         self._frame = -1
@@ -158,6 +189,16 @@ class LineTracker:
         if not hasattr(self, "_next_id"):
             self._next_id = 0
             self._next_line_id = 0
+            self._next_label = 0
+
+    @property
+    def window(self) -> int | None:
+        """The frames the lines of a frame depend on, with merging: D + H - 1 (``forget_after``
+        + ``merge_memory`` - 1). A tracker started at frame s, a multiple of ``detect_every``,
+        emits from frame s + window on the lines that a tracker run from frame 0 emits, given
+        the same frames and excluded regions. None without merging: that tracker drops the
+        detections that duplicate a tracked fragment, so its past decides what it keeps."""
+        return int(self.forget_after) + int(self.merge_memory) - 1 if self.merge else None
 
     @property
     def max_fragments(self) -> int:
@@ -244,24 +285,26 @@ class LineTracker:
         if self._prev is not None and len(self.fragments):
             self._track(self._prev, flow, frag_len, flowed)
         self._prev = flow
-        frags, ids = self.fragments, self.fragment_ids
-        if len(frags) and exclude is not None:
-            frags, parent = split_outside(frags, exclude, frag_len, ii)
-            ids = self._split_ids(ids, parent)
+        self._keep(self._frame - self.fragment_born < self.forget_after)  # forget the unconfirmed
+        if len(self.fragments) and exclude is not None:
+            frags, parent = _in_place(*split_outside(self.fragments, exclude, frag_len, ii))
+            ids = self._split_ids(self.fragment_ids, parent)
+            self._keep(parent)
+            self.fragments, self.fragment_ids = frags, ids
         if self._frame - self._last_detect >= self.detect_every:
             self._last_detect = self._frame
-            new, _ = split_outside(self._detect_flow(flow), exclude, frag_len, ii)
+            new, _ = _in_place(*split_outside(self._detect_flow(flow), exclude, frag_len, ii))
             if self.merge:
-                frags, ids = self._refresh(new, frags, ids, min(self.duplicate_distance, 2.0 * self._offset(flow)))
+                self._refresh(new, min(self.duplicate_distance, 2.0 * self._offset(flow)))
             else:
+                frags = self.fragments
                 new = self._novel(new, frags)
                 room = max(0, self.max_fragments - len(frags))
                 if len(new) > room:
                     new = new[np.argsort(-_lengths(new), kind="stable")[:room]]
-                frags = np.concatenate([frags, new]) if len(frags) else new
-                ids = np.concatenate([ids, np.arange(self._next_id, self._next_id + len(new))])
-                self._next_id += len(new)
-        self.fragments, self.fragment_ids = frags.reshape(-1, 4), ids.astype(np.int64)
+                self._append(new, np.full((len(new), self.merge_memory), -1, np.int64))
+        self.fragments = self.fragments.reshape(-1, 4)
+        self.fragment_ids = self.fragment_ids.astype(np.int64)
         if self.merge:
             t0 = time.perf_counter()
             self._merge(flow, exclude, min_len, ii)
@@ -271,6 +314,23 @@ class LineTracker:
             self.lines, self.ids = self.fragments.copy(), self.fragment_ids.copy()
         return self.lines.copy()
 
+    def _keep(self, k: np.ndarray) -> None:
+        """Keep the fragments ``k`` (a bool mask or indices) in every per-fragment array."""
+        self.fragments, self.fragment_ids = self.fragments[k], self.fragment_ids[k]
+        self.fragment_born, self._memory = self.fragment_born[k], self._memory[k]
+
+    def _append(self, new: np.ndarray, memory: np.ndarray) -> np.ndarray:
+        """Add fragments detected in this frame, after the others (the arrays stay in the
+        order of their detections); returns their ids."""
+        new = np.asarray(new, np.float64).reshape(-1, 4)
+        ids = np.arange(self._next_id, self._next_id + len(new), dtype=np.int64)
+        self._next_id += len(new)
+        self.fragments = np.concatenate([self.fragments.reshape(-1, 4), new])
+        self.fragment_ids = np.concatenate([self.fragment_ids, ids])
+        self.fragment_born = np.concatenate([self.fragment_born, np.full(len(new), self._frame, np.int64)])
+        self._memory = np.concatenate([self._memory, memory.reshape(-1, self.merge_memory)])
+        return ids
+
     def _offset(self, flow: FlowFrame) -> float:
         """``merge_offset`` in frame pixels: scaled by the size of the pixels LSD ran on."""
         height, width = flow.shape
@@ -279,31 +339,42 @@ class LineTracker:
         return self.merge_offset * max(1.0, max(height, width) / self.detect_side)
 
     def _merge(self, flow: FlowFrame, exclude: np.ndarray | None, min_len: float, ii: np.ndarray | None) -> None:
-        """Merge the fragments into lines, give each line its id, and emit its segments."""
+        """Merge the fragments into lines, give each line its id, and emit its segments.
+
+        The hysteresis (``merge_hold``) holds for fragments that shared a strict line in one of
+        the last ``merge_memory`` frames (``_memory``); this frame's strict lines (the merge at
+        ``merge_hold`` = 1, without a prior: a function of this frame's fragments alone) then
+        become the newest column of the memory. Short fragments on short lines are left out of
+        the lines (they stay tracked: what is dropped must not depend on the lines)."""
         height, width = flow.shape
         frags = self.fragments
-        prior = np.array([self._line_of.get(int(i), -1) for i in self.fragment_ids], np.int64)
-        labels = merge_fragments(frags, max_angle=self.merge_angle, max_offset=self._offset(flow),
-                                 max_gap=self.merge_gap_for(height, width), hold=self.merge_hold,
-                                 prior=prior)
-        # short fragments count only on a line: alone (or on a short line) they are dropped
+        offset, gap = self._offset(flow), self.merge_gap_for(height, width)
+        held = _memory_classes(self._memory)
+        labels = merge_fragments(frags, max_angle=self.merge_angle, max_offset=offset, max_gap=gap,
+                                 hold=self.merge_hold, prior=held)
+        strict = merge_fragments(frags, max_angle=self.merge_angle, max_offset=offset, max_gap=gap,
+                                 hold=1.0) if self.merge_hold > 1.0 else labels
+        self._memory = np.concatenate([self._memory[:, 1:], (strict + self._next_label)[:, None]], axis=1)
+        self._next_label += int(strict.max()) + 1 if len(strict) else 0
+        # short fragments count only on a line: alone (or on a short line) they are left out
+        use = np.ones(len(frags), bool)
         if len(frags):
             fit = fit_lines(frags, labels)
-            short = (fit.extent[:, 1] - fit.extent[:, 0] < min_len)[labels] & (_lengths(frags) < min_len)
-            if short.any():
-                frags, labels, prior = frags[~short], labels[~short], prior[~short]
-                self.fragments, self.fragment_ids = frags, self.fragment_ids[~short]
-                labels = np.unique(labels, return_inverse=True)[1].astype(np.int64).reshape(-1)
+            use = ~((fit.extent[:, 1] - fit.extent[:, 0] < min_len)[labels] & (_lengths(frags) < min_len))
+        prior = np.array([self._line_of.get(int(i), -1) for i in self.fragment_ids], np.int64)
         line_ids = self._line_ids(labels, prior, _lengths(frags))
+        self.fragment_lines = line_ids[labels] if len(labels) else np.zeros(0, np.int64)
+        self._line_of = dict(zip(self.fragment_ids.tolist(), self.fragment_lines.tolist()))
+        shown = np.unique(labels[use], return_inverse=True)
         bridge = self.bridge_gap_for(height, width)
-        out, owner = line_segments(frags, labels, exclude, bridge_gap=bridge, min_length=min_len,
-                                   frame=(height, width), border_reach=bridge, integral=ii)
+        out, owner = line_segments(frags[use], shown[1].astype(np.int64).reshape(-1), exclude,
+                                   bridge_gap=bridge, min_length=min_len, frame=(height, width),
+                                   border_reach=bridge, integral=ii)
         if exclude is not None and len(out):
             out, parent = split_outside(out, exclude, min_len, ii)  # the fitted line may graze a region
             owner = owner[parent]
-        self.fragment_lines = line_ids[labels] if len(labels) else np.zeros(0, np.int64)
-        self._line_of = dict(zip(self.fragment_ids.tolist(), self.fragment_lines.tolist()))
-        self.lines, self.ids = out.reshape(-1, 4), line_ids[owner].astype(np.int64)
+        self.lines = out.reshape(-1, 4)
+        self.ids = line_ids[shown[0][owner]].astype(np.int64) if len(owner) else np.zeros(0, np.int64)
 
     def _line_ids(self, labels: np.ndarray, prior: np.ndarray, weight: np.ndarray) -> np.ndarray:
         """Ids of the merged lines: each takes the previous line that most of its fragments (by
@@ -351,7 +422,8 @@ class LineTracker:
         inside &= (new[:, [1, 3]] >= 0).all(1) & (new[:, [1, 3]] <= height).all(1)
         keep = (err <= self.max_fb_error).all(1) & (dang <= self.max_angle_change) & inside
         keep &= _lengths(new) >= min_len
-        self.fragments, self.fragment_ids = new[keep], self.fragment_ids[keep]
+        self.fragments = new
+        self._keep(keep)
 
     def _novel(self, new: np.ndarray, old: np.ndarray) -> np.ndarray:
         """The detected segments that do not lie on an already tracked segment."""
@@ -372,41 +444,67 @@ class LineTracker:
         dup &= (along >= -0.25 * length[None]) & (along <= 1.25 * length[None])
         return new[~dup.any(1)]
 
-    def _refresh(self, new: np.ndarray, old: np.ndarray, ids: np.ndarray,
-                 dist: float) -> tuple[np.ndarray, np.ndarray]:
+    def _refresh(self, new: np.ndarray, dist: float) -> None:
         """Add a detection's fragments to the tracked ones (merging on).
 
-        A detected fragment that lies within a tracked one (directions within
-        ``duplicate_angle``, both ends within ``dist`` px of its line and inside its extent) is a
-        duplicate and dropped; a tracked fragment that lies within a detected one is replaced by
-        it. So tracked lines regain the parts LK lost. A detected fragment that covers or
-        overlaps tracked ones (collinear within ``dist``) starts on the line of the longest of
-        them (the prior of ``merge_fragments``). Directions are compared with their polarity, so
-        the two edges of a thin band never replace each other. At most ``max_lines`` fragments
-        are kept, the longest first.
+        Every detected fragment is kept, and a tracked fragment that lies within a detected one
+        (directions within ``duplicate_angle``, both ends within ``dist`` px of its line and
+        inside its extent) is replaced by it: the detection confirms it with fresh end points,
+        so tracked lines regain the parts LK lost. A tracked fragment that a shorter detection
+        lies within stays beside it (the merge joins them) until its ``forget_after`` frames
+        are over. A detected fragment that covers, overlaps or lies within tracked ones
+        (collinear within ``dist``) takes the merge memory and line of the longest of them.
+        Directions are compared with their polarity, so the two edges of a thin band never
+        replace each other. At most ``max_lines`` fragments are kept: the most recently
+        detected, then the longest. Nothing here depends on a fragment's past beyond its
+        detection, nor on an older fragment's presence (see ``window``).
         """
         new = new.reshape(-1, 4)
-        new_ids = np.arange(self._next_id, self._next_id + len(new))
-        self._next_id += len(new)
+        old = self.fragments
+        memory = np.full((len(new), self.merge_memory), -1, np.int64)
+        line = np.full(len(new), -1, np.int64)
         if len(new) and len(old):
             inside_new, inside_old, overlap = _relations(new, old, self.duplicate_angle, dist)  # (Nn, No)
-            dup = inside_new.any(1)
-            inside_old &= ~dup[:, None]
-            gone = inside_old.any(0)
-            line = np.array([self._line_of.get(int(i), -1) for i in ids], np.int64)
-            claim = (overlap | inside_old) & (line >= 0)[None, :] & ~dup[:, None]
+            claim = inside_new | inside_old | overlap
             score = np.where(claim, _lengths(old)[None, :], -1.0)
             best = score.argmax(1)
-            for k in np.nonzero(score.max(1) >= 0)[0]:
-                self._line_of[int(new_ids[k])] = int(line[best[k]])
-            old, ids = old[~gone], ids[~gone]
-            new, new_ids = new[~dup], new_ids[~dup]
-        frags = np.concatenate([old.reshape(-1, 4), new])
-        all_ids = np.concatenate([ids, new_ids]).astype(np.int64)
-        if len(frags) > self.max_fragments:
-            keep = np.sort(np.argsort(-_lengths(frags), kind="stable")[: self.max_fragments])
-            frags, all_ids = frags[keep], all_ids[keep]
-        return frags, all_ids
+            has = score.max(1) >= 0
+            memory[has] = self._memory[best[has]]
+            old_line = np.array([self._line_of.get(int(i), -1) for i in self.fragment_ids], np.int64)
+            line[has] = old_line[best[has]]
+            self._keep(~inside_old.any(0))
+        ids = self._append(new, memory)
+        for i, l in zip(ids.tolist(), line.tolist()):
+            if l >= 0:
+                self._line_of[i] = l
+        if len(self.fragments) > self.max_fragments:
+            rank = np.lexsort((-_lengths(self.fragments), -self.fragment_born))
+            self._keep(np.sort(rank[: self.max_fragments]))
+
+
+def _in_place(pieces: np.ndarray, parent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``split_outside``'s pieces in the order of the segments they come from (each segment's
+    pieces along it), so that a fragment's pieces take its place among the others."""
+    order = np.argsort(parent, kind="stable")
+    return pieces[order], parent[order]
+
+
+def _memory_classes(memory: np.ndarray) -> np.ndarray:
+    """Prior labels for ``merge_fragments`` from the merge memory (N, H): fragments that share a
+    label >= 0 in some column are in one class (closed transitively); -1 for a fragment with no
+    memory."""
+    n = len(memory)
+    a, b = [], []
+    for col in memory.T:
+        k = np.nonzero(col >= 0)[0]
+        k = k[np.argsort(col[k], kind="stable")]
+        same = col[k[1:]] == col[k[:-1]]
+        a.append(k[:-1][same])
+        b.append(k[1:][same])
+    if n == 0:
+        return np.zeros(0, np.int64)
+    labels = _components(n, np.concatenate(a), np.concatenate(b))
+    return np.where((memory >= 0).any(1), labels, -1).astype(np.int64)
 
 
 def _relations(a: np.ndarray, b: np.ndarray, max_angle: float, max_dist: float):
