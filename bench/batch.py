@@ -21,6 +21,9 @@ records is compared with the one-worker run too: it shows that the split's solve
     python -m bench.batch                                          # 8 clips, 48 frames, 320x240
     python -m bench.batch --clips 8 --frames 48 --size 320x240 --rounds 2 --results bench/results/batch.md
     python -m bench.batch --segments --frames 256 --split 64 --warmups 16 32 64
+
+A warm-up shorter than the perception's window (`jaxwarp.batch._split.perception_window`) is
+raised to it by the command, and here too ("24 -> 29" in the tables).
 """
 
 from __future__ import annotations
@@ -221,8 +224,19 @@ def _box_change(fa: list, fb: list) -> float:
 
 def segments(args, work: str, env) -> list[str]:
     """One long clip: one worker against --split across 2 workers for each warm-up."""
+    import warnings
+
     from jaxwarp.batch import Worker, join_records, plan_segments
-    from jaxwarp.batch._split import detection_period
+    from jaxwarp.batch._split import detection_period, split_warmup
+
+    def used(warm: int) -> int:
+        """The warm-up the command uses for --split-warmup `warm` (raised to the window)."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return split_warmup(warm)
+
+    def shown(warm: int) -> str:
+        return str(warm) if used(warm) == warm else f"{warm} -> {used(warm)}"
 
     clip = make_clips(os.path.join(work, "clips"), 1, args.frames, *args.size)[0]
     name = os.path.basename(clip)
@@ -245,7 +259,7 @@ def segments(args, work: str, env) -> list[str]:
                                            "--split-warmup", str(warm), "--save-meshes"], env)
         splits[warm] = np.load(os.path.join(out, name + ".meshes.npy"))
         mx, p99 = _diff(splits[warm], ref)
-        lines.append(f"| 2 | {args.split} | {warm} | {rep['rows'][0]['segments']} | {mx:.4f} | "
+        lines.append(f"| 2 | {args.split} | {shown(warm)} | {rep['rows'][0]['segments']} | {mx:.4f} | "
                      f"{p99:.4f} | {wall:.1f} |")
         print(lines[-1], f"(load {load()})", flush=True)
 
@@ -266,7 +280,7 @@ def segments(args, work: str, env) -> list[str]:
               "+ split lines (px) | max diff, both split (px) |",
               "|---|---|---|---|---|---|---|---|"]
     for warm in args.warmups:
-        segs = plan_segments(n, args.split, warm, detection_period())
+        segs = plan_segments(n, args.split, used(warm), detection_period())
         parts = [_perceive(worker, clip, work, f"w{warm}s{s.index}", s.perceive[0], *s.emit)
                  for s in segs]
         rec_s, faces_s = join_records(parts)
@@ -283,7 +297,7 @@ def segments(args, work: str, env) -> list[str]:
         da, _ = _diff(_solve(worker, clip, work, f"a{warm}", cfg, mixed_a, faces_s), ref)
         db, _ = _diff(_solve(worker, clip, work, f"b{warm}", cfg, mixed_b, faces_w), ref)
         ds, _ = _diff(splits[warm], ref)
-        lines.append(f"| {warm} | {tracks} / {boxes} | {big:.2f} | {lined} | {starts} | "
+        lines.append(f"| {shown(warm)} | {tracks} / {boxes} | {big:.2f} | {lined} | {starts} | "
                      f"{da:.4f} | {db:.4f} | {ds:.4f} |")
         print(lines[-1], f"(load {load()})", flush=True)
     lines.append(f"\n{n} frames; load {load()} at the end.")

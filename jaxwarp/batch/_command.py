@@ -18,7 +18,7 @@ def _check(args) -> None:
     check_options(args)
     if args.workers is not None and args.workers < 1:
         raise CLIError(f"--workers must be >= 1, got {args.workers}")
-    if args.split < 0 or args.split_warmup < 0:
+    if args.split < 0 or (args.split_warmup is not None and args.split_warmup < 0):
         raise CLIError("--split and --split-warmup must be >= 0")
     if args.side_by_side is not None and args.split:
         raise CLIError("--side-by-side cannot be combined with --split")

@@ -38,7 +38,9 @@ class BatchConfig:
         ray_address: None for a local Ray instance, else the cluster's address.
         redo: run every job, whatever the manifest says.
         split: segment length in frames for long videos (0: never split); warmup: the frames
-            each segment perceives before its first (a setting: it changes the meshes).
+            each segment perceives before its first (None: the perception's window, the
+            least that gives every segment one worker's lines; a shorter one is raised to it
+            with a warning: `_split.split_warmup`).
         save_meshes: write each output's meshes to OUTPUT.meshes.npy.
         quiet: no progress bars or summary line.
         pin: give each local worker (and each actor of a local Ray instance) its own cores.
@@ -50,7 +52,7 @@ class BatchConfig:
     ray_address: str | None = None
     redo: bool = False
     split: int = 0
-    warmup: int = 32
+    warmup: int | None = None
     save_meshes: bool = False
     quiet: bool = False
     pin: bool = False
@@ -276,6 +278,10 @@ def run_batch(jobs: list[Job], options: dict, cfg: BatchConfig, *, pool=None) ->
         manifest.compact()  # what a killed batch left in the log
     except (ValueError, OSError) as exc:
         raise BatchError(str(exc)) from None
+    if cfg.split > 0:
+        from ._split import split_warmup
+
+        cfg.warmup = split_warmup(cfg.warmup)
     extra = {"split": cfg.split, "warmup": cfg.warmup if cfg.split else None}
     rows: dict[str, dict] = {}
     plans: list[_Plan] = []

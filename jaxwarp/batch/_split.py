@@ -5,8 +5,9 @@ Three stages, so that the mesh solve is the one a single worker makes:
 
 1. **Perceive**, in parallel: segment k owns frames [a_k, b_k). Its worker decodes from
    a_k - W (W frames of warm-up, so that its trackers settle and its face tracks can be matched
-   to the segment before; rounded back to a multiple of `detection_period`, so that its
-   detectors run on the frames a single worker runs them on), perceives every frame through
+   to the segment before; at least the perception's window, `perception_window`, and rounded
+   back to a multiple of `detection_period`, so that its detectors run on the frames a single
+   worker runs them on), perceives every frame through
    its `jaxwarp.Corrector`, and keeps the compact record (`jaxwarp.energy.CompactFrame`, a few kB) of each frame it owns and the face
    boxes of every frame it perceived. Perception is causal, so nothing after b_k is needed.
 2. **Solve**, once: the records are joined (`join_records`: the face track ids of each segment
@@ -19,21 +20,27 @@ Three stages, so that the mesh solve is the one a single worker makes:
    meshes and encodes its piece; the pieces are joined by copying their packets, with the
    source's audio (`_join`).
 
-Then the only difference from one worker is perception at the segment starts: a tracker
-restarted W frames before a_k holds another state than one that has run from frame 0
-(`bench/batch.py --segments` measures what that does to the meshes).
+Then the only difference from one worker could be perception at the segment starts. The line
+tracker forgets: its lines at frame t are a function of frames t - `perception_window()` .. t
+(`perception.LineTracker.window`), so a segment that starts perceiving that many frames early,
+on a multiple of `detection_period`, has from a_k on the lines one worker has. The face tracker
+has no such bound, but it settles within its first detections: its tracks are matched across
+the seam and its boxes are the detector's on every detection frame. So the default warm-up is
+the perception's window, and a shorter one is raised to it (`split_warmup`).
+`bench/batch.py --segments` measures what a split does to the meshes.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Segment", "plan_segments", "detection_period", "match_tracks", "relabel",
-           "join_records", "MATCH_IOU"]
+__all__ = ["Segment", "plan_segments", "detection_period", "perception_window", "split_warmup",
+           "match_tracks", "relabel", "join_records", "MATCH_IOU"]
 
 Face = tuple  # (track_id, x0, y0, x1, y1)
 MATCH_IOU = 0.5  # the least mean box overlap of two tracks that are one face
@@ -63,6 +70,35 @@ def detection_period() -> int:
     every = [{f.name: f.default for f in dataclasses.fields(c)}["detect_every"]
              for c in (FaceTracker, LineTracker)]
     return math.lcm(*(int(e) for e in every))
+
+
+def perception_window() -> int:
+    """The frames before a frame that its lines depend on: the window of the line tracker that
+    `Perception()` uses (`LineTracker.window`: its `forget_after` + `merge_memory` - 1). A
+    tracker started that many frames early, on a multiple of `detection_period`, holds the
+    lines of one started at frame 0 (`Perception.window`, without building its models)."""
+    from ..perception import LineTracker
+
+    return int(LineTracker().window)
+
+
+def split_warmup(warmup: int | None) -> int:
+    """The warm-up a split uses: `perception_window()` by default (None), and a shorter one
+    raised to it with a warning (a segment would otherwise start with other lines than one
+    worker has, and give other meshes)."""
+    need = perception_window()
+    if warmup is None:
+        return need
+    warmup = int(warmup)
+    if warmup < 0:
+        raise ValueError(f"warm-up must be >= 0, got {warmup}")
+    if warmup < need:
+        warnings.warn(f"a split warm-up of {warmup} frames is shorter than the perception's "
+                      f"window ({need} frames: the frames a frame's lines depend on); using "
+                      f"{need}, so that every segment has the lines one worker has",
+                      UserWarning, stacklevel=2)
+        return need
+    return warmup
 
 
 def plan_segments(n: int, length: int, warmup: int, phase: int = 1) -> list[Segment]:

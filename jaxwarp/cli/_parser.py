@@ -197,10 +197,11 @@ def _batch_parser(sub) -> None:
                         "of about FRAMES frames: they perceive and render their segments in "
                         "parallel, one joint solve makes the meshes (mode full, method ours; "
                         "default 0: one worker per video)")
-    e.add_argument("--split-warmup", type=int, default=32, metavar="FRAMES",
+    e.add_argument("--split-warmup", type=int, default=None, metavar="FRAMES",
                    help="frames each segment perceives before its first one, so that its "
                         "trackers settle and its face tracks can be matched to the segment "
-                        "before (default 32)")
+                        "before (default and least: the perception's window, the frames that a "
+                        "frame's lines depend on; a shorter one is raised to it)")
     r = b.add_argument_group("batch")
     r.add_argument("--redo", action="store_true",
                    help="correct every input again, whatever the manifest says")

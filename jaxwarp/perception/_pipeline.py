@@ -78,6 +78,15 @@ class Perception:
     def __post_init__(self) -> None:
         self._prev: FlowFrame | None = None
 
+    @property
+    def window(self) -> int | None:
+        """The frames before a frame that its lines depend on (``LineTracker.window``): a
+        Perception started that many frames early, on a multiple of the detection periods,
+        gives the lines of one that has run from the clip's first frame. Faces have no such
+        bound (a track lives while detections match it); they settle within a few detections.
+        None for a line tracker without merging (see ``LineTracker.window``)."""
+        return self.line_tracker.window
+
     def reset(self) -> None:
         """Start a new clip."""
         self._prev = None
