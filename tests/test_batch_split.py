@@ -1,8 +1,8 @@
 """A video split across workers (`--split`): its segments perceived apart, solved jointly,
 rendered apart and joined. With the same perception (every segment's warm-up reaches back to
 frame 0) the joined meshes are a one-worker run's; the output has every frame and the audio.
-(How much a shorter warm-up changes perception, and so the meshes, is measured by
-`python -m bench.batch --segments`.)"""
+(A segment that perceives from a later frame: tests/test_batch_split_warmup.py; what a split
+does to the meshes of a longer clip is measured by `python -m bench.batch --segments`.)"""
 
 import json
 
@@ -17,8 +17,8 @@ def test_split_video_with_the_same_perception_matches_one_worker(pool, tmp_path)
     src = face_clip(tmp_path / "long.mp4", seed=0)  # 8 frames: segments 0-2, 3-5, 6-7
     one, split = tmp_path / "one", tmp_path / "split"
     assert batch([src, "--out-dir", str(one), "--save-meshes"] + SMALL, pool) == 0
-    assert batch([src, "--out-dir", str(split), "--save-meshes", "--split", "3",
-                  "--split-warmup", "8"] + SMALL, pool) == 0
+    assert batch([src, "--out-dir", str(split), "--save-meshes", "--split", "3"] + SMALL,
+                 pool) == 0  # the default warm-up (the perception's window) reaches frame 0
     row = json.loads((split / "report.json").read_text())["rows"][0]
     assert (row["status"], row["segments"], row["frames_in"], row["frames_out"]) == \
         ("done", 3, 8, 8)
