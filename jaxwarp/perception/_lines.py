@@ -105,7 +105,8 @@ class LineTracker:
     merging it is the id of the merged line the segment lies on (the segments of one line, on
     either side of a head, share it). ``detector`` is ``"lsd"`` (``cv2.createLineSegmentDetector``)
     or ``"fld"`` (``cv2.ximgproc`` FastLineDetector). At most ``max_lines`` fragments are tracked
-    (default 300 without merging, 450 with it), the longest first.
+    (default 300 without merging, the longest first; 450 with it, the most recently detected
+    first, then the longest).
 
     Merging (``merge``, on by default; off returns the tracked fragments themselves with their
     own ids, as before merging existed): fragments whose directions agree within
