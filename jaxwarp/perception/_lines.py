@@ -351,10 +351,8 @@ class LineTracker:
         frags = self.fragments
         offset, gap = self._offset(flow), self.merge_gap_for(height, width)
         held = _memory_classes(self._memory)
-        labels = merge_fragments(frags, max_angle=self.merge_angle, max_offset=offset, max_gap=gap,
-                                 hold=self.merge_hold, prior=held)
-        strict = merge_fragments(frags, max_angle=self.merge_angle, max_offset=offset, max_gap=gap,
-                                 hold=1.0) if self.merge_hold > 1.0 else labels
+        labels, strict = merge_fragments(frags, max_angle=self.merge_angle, max_offset=offset,
+                                         max_gap=gap, hold=self.merge_hold, prior=held, strict=True)
         self._memory = np.concatenate([self._memory[:, 1:], (strict + self._next_label)[:, None]], axis=1)
         self._next_label += int(strict.max()) + 1 if len(strict) else 0
         # short fragments count only on a line: alone (or on a short line) they are left out

@@ -286,13 +286,15 @@ def candidate_pairs(segments: np.ndarray, max_angle: float, max_offset: float,
 
 def merge_fragments(segments: np.ndarray, *, max_angle: float = 2.0, max_offset: float = 1.0,
                     max_gap: float = 120.0, hold: float = 1.5,
-                    prior: np.ndarray | None = None) -> np.ndarray:
+                    prior: np.ndarray | None = None, strict: bool = False):
     """Group the fragments (N, 4) that lie on one straight line; returns labels (N,) in 0..M-1.
 
     See the module docstring for the rules. ``max_angle`` degrees, ``max_offset`` and ``max_gap``
     px; ``hold`` >= 1 widens the tolerances for fragments that share a ``prior`` label (N,) int
     (-1: none) and is the tolerance of the final check of each group. Labels are numbered in the
-    order of each group's first fragment. Zero-length fragments stay alone.
+    order of each group's first fragment. Zero-length fragments stay alone. With ``strict``,
+    returns (labels, strict labels): the second are the labels of ``hold=1`` without a prior,
+    from the same candidate pairs (what one more call would give, for less).
     """
     seg = np.asarray(segments, np.float64).reshape(-1, 4)
     n = len(seg)
@@ -302,25 +304,46 @@ def merge_fragments(segments: np.ndarray, *, max_angle: float = 2.0, max_offset:
     if len(pr) != n:
         raise ValueError(f"{len(pr)} prior labels for {n} segments")
     if n == 0:
-        return np.zeros(0, np.int64)
+        return (np.zeros(0, np.int64),) * 2 if strict else np.zeros(0, np.int64)
     w, m, own = _moments(seg)
     u = (seg[:, 2:] - seg[:, :2]) / np.where(w > 0, w, 1.0)[:, None]
     i, j = candidate_pairs(seg, max_angle, hold * max_offset, pr)
     i, j = i[(w[i] > 0) & (w[j] > 0)], j[(w[i] > 0) & (w[j] > 0)]
     same = (pr[i] == pr[j]) & (pr[i] >= 0)
     f = np.where(same, hold, 1.0)
-    ok = (u[i] * u[j]).sum(1) >= np.cos(np.radians(np.minimum(f * max_angle, 90.0)))
-    i, j, f = i[ok], j[ok], f[ok]
+    dot = (u[i] * u[j]).sum(1)
+    ok = dot >= np.cos(np.radians(np.minimum(f * max_angle, 90.0)))
+    i, j, f, dot = i[ok], j[ok], f[ok], dot[ok]
     # a cheap test first: j's midpoint near i's line, allowing for the angle between them
     rel = m[j] - m[i]
     along = np.abs((rel * u[i]).sum(1))
     perp = np.abs(rel[:, 0] * u[i, 1] - rel[:, 1] * u[i, 0])
-    slack = np.sin(np.radians(np.minimum(f * max_angle, 90.0)))
-    near = (perp <= 2.0 * f * max_offset + along * slack) & (along <= 0.5 * (w[i] + w[j]) + f * max_gap)
+
+    def near_for(f):
+        slack = np.sin(np.radians(np.minimum(f * max_angle, 90.0)))
+        return (perp <= 2.0 * f * max_offset + along * slack) & (along <= 0.5 * (w[i] + w[j]) + f * max_gap)
+
+    near = near_for(f)
+    if strict:  # every pair the strict tests pass passes the widened ones: keep them aside
+        cos1 = np.cos(np.radians(min(max_angle, 90.0)))
+        near1 = near_for(1.0) & (dot >= cos1)
     i, j, f = i[near], j[near], f[near]
     off, gap, cos = _pair_fits(seg, w, m, own, u, i, j)
     ok = (off <= f * max_offset) & (gap <= f * max_gap) & (cos >= np.cos(np.radians(np.minimum(f * max_angle, 90.0))))
-    labels = _components(n, i[ok], j[ok])
+    labels = _groups(seg, w, u, i[ok], j[ok], pr, max_angle, max_offset, hold)
+    if not strict:
+        return labels
+    near1 = near1[near]
+    ok1 = near1 & (off <= max_offset) & (gap <= max_gap) & (cos >= cos1)
+    return labels, _groups(seg, w, u, i[ok1], j[ok1], np.full(n, -1, np.int64), max_angle, max_offset, 1.0)
+
+
+def _groups(seg, w, u, a, b, pr, max_angle, max_offset, hold) -> np.ndarray:
+    """The groups of ``merge_fragments`` from the pairs (a, b) that passed its tests: connected
+    components, each checked against its own fit and split where it bends, numbered by their
+    first fragment."""
+    n = len(seg)
+    labels = _components(n, a, b)
     # check every group against its own fit; split the ones that bend
     fit = fit_lines(seg, labels)
     nrm = fit.normal[labels]
