@@ -34,11 +34,13 @@ fragments, two lines crossing at an angle below ``max_angle``), the group is spl
 greedily, longest fragment first, each fragment joining the sub-line it fits best or starting a
 new one.
 
-**Hysteresis.** ``prior`` gives each fragment the group (line id) it belonged to in the previous
-frame, or -1. Two fragments that were on one line keep being joined with the tolerances
-(angle, offset and gap) widened by ``hold``, and a group whose old fragments were all on one
-line is checked against ``hold * max_offset``, so a line does not flicker between merged and
-split when a fragment's offset hovers near ``max_offset``.
+**Hysteresis.** ``prior`` gives each fragment a class (the line it was on lately), or -1. Two
+fragments of one class keep being joined with the tolerances (angle, offset and gap) widened by
+``hold``, and a group whose old fragments were all of one class is checked against
+``hold * max_offset``, so a line does not flicker between merged and split when a fragment's
+offset hovers near ``max_offset``. (``LineTracker`` gives as classes the strict lines, at
+``hold`` = 1 without a prior, that the fragments shared in its last few frames: fed back the
+widened lines, the merge would remember without bound.)
 
 **What the solve gets** (``line_segments``): for each group, its fragments are projected onto the
 fitted line, and their union along it is emitted as segments lying exactly on that line, so every
