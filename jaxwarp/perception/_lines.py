@@ -455,8 +455,9 @@ class LineTracker:
         (collinear within ``dist``) takes the merge memory and line of the longest of them.
         Directions are compared with their polarity, so the two edges of a thin band never
         replace each other. At most ``max_lines`` fragments are kept: the most recently
-        detected, then the longest. Nothing here depends on a fragment's past beyond its
-        detection, nor on an older fragment's presence (see ``window``).
+        detected, then the longest. So which fragments are kept depends on nothing before their
+        detections, nor on older fragments (the inherited memory is of the last
+        ``merge_memory`` frames only; see ``window``).
         """
         new = new.reshape(-1, 4)
         old = self.fragments
