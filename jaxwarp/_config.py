@@ -15,7 +15,8 @@ import numpy as np
 __all__ = ["Config", "make_config", "PRESETS"]
 
 
-_WEIGHTS = ("face", "smooth", "edge", "boundary", "line", "coherence", "temporal", "scale")
+_WEIGHTS = ("face", "smooth", "edge", "boundary", "line", "coherence", "temporal", "scale",
+            "accel")
 
 
 def _as_int(name: str, v) -> int:
@@ -55,6 +56,10 @@ class Config:
         preconditioner: the CG preconditioner of the solve's vertex block: "h0" (the exact
             inverse of its line- and face-free part) or "mg" (a multigrid V-cycle with the lines
             and faces in it: fewer iterations, slower in wall time; bench/solve.py).
+        accel: lambda_a of the second-difference (acceleration) term
+            lambda_a sum_n ||v^(n) - 2 v^(n-1) + v^(n-2)||^2 (ours, not the paper's:
+            `energy.accel_residual`), normalised per unit area like lambda_t. 0 (the default)
+            leaves the energy the paper's.
     """
 
     height: int
@@ -78,6 +83,7 @@ class Config:
     line_taper_outer: float = 0.0
     border: str = "exact"
     preconditioner: str = "h0"
+    accel: float = 0.0
 
     def __post_init__(self):
         # every check names its field: a Config built by hand is checked like make_config's
@@ -134,7 +140,7 @@ class Config:
 
 _PAPER = dict(
     face=4.0, smooth=1.0, edge=2.0, boundary=4.0, line=64.0, coherence=4.0, temporal=16.0,
-    scale=1.0, region_softness=0.0, border="soft",
+    scale=1.0, region_softness=0.0, border="soft", accel=0.0,
 )
 
 # Ours. The weights are normalised (`normalise`): the face term per unit area of each face
@@ -156,7 +162,7 @@ _PAPER = dict(
 _DEFAULT = dict(
     face=32.0, smooth=1.0, edge=2.0, boundary=1024.0, line=11585.2, coherence=22.627,
     temporal=181.02, scale=1e-3, region_softness=1.0, normalise=True, line_taper_inner=1.0,
-    line_taper_outer=4.25, preconditioner="mg", max_iters=800,
+    line_taper_outer=4.25, preconditioner="mg", max_iters=800, accel=0.0,
 )
 # The multigrid preconditioner holds the stiff line term that these weights make: on held-out
 # scenes at 640x480 it takes 66-81 CG iterations where H0 takes 319-404, 0.67-0.83x the time,

@@ -1,6 +1,8 @@
 """normal_mv is J^T J of `jaxwarp.energy.residuals`; the preconditioners are symmetric positive
 definite, "h0" is exact on the face-free, line-free part H0 and the multigrid on a mesh that is its
-own coarsest level (lines and held links included)."""
+own coarsest level (lines and held links included). With the second-difference term
+(`Config.accel`) the solve's whole operator, frames held two before and two after included, is
+J^T J of the solve's residuals, and "h0" is still exact on H0."""
 
 import jax
 import jax.numpy as jnp
@@ -10,6 +12,7 @@ import pytest
 from jaxwarp import make_config
 from jaxwarp.energy import frame_data, residuals, rows_bucket, stack_block
 from jaxwarp.solve import SlotAssigner, face_rel, make_preconditioner, normal_mv
+from jaxwarp.solve import _core
 from jaxwarp.solve._normal import free_mask, theta_blocks
 
 H, W, R, C, FOCAL = 12, 16, 4, 5, 10.0
@@ -28,9 +31,13 @@ def x64():
         yield
 
 
-def _block(faces=True, lines=True):
+CFG_A = CFG.replace(accel=7.0)  # the second-difference term on
+
+
+def _block(faces=True, lines=True, cfg=CFG, n=T):
     """3 frames: two faces (one leaves), a mask, lines with two pieces in one quad, a fixed
-    previous mesh and similarities (tlink[0] and coh[0] on)."""
+    previous mesh and similarities (tlink[0] and coh[0] on); with `cfg.accel` also the mesh two
+    before (alink[0] on). `n` < 3 keeps the first n frames only (the rest padding)."""
     mask = np.zeros((H, W), bool)
     mask[1:12, :] = True
     mask[:, 7:9] = False  # a gap between the faces: fractional memberships
@@ -38,16 +45,17 @@ def _block(faces=True, lines=True):
              [(0, 10.5, 5.0, 14.5, 9.0), (1, 1.5, 3.0, 5.5, 7.0)],
              [(1, 2.0, 3.0, 6.0, 7.0)]]
     segs = np.array([[0.5, 1.0, 7.5, 3.0], [1.0, 3.5, 7.0, 1.0], [9.0, 11.0, 15.0, 10.0]])
-    fds = [frame_data(CFG, FOCAL + t, boxes[t] if faces else [], mask, segs if lines else None)
-           for t in range(3)]
+    fds = [frame_data(cfg, FOCAL + t, boxes[t] if faces else [], mask, segs if lines else None)
+           for t in range(n)]
     assigner = SlotAssigner()
     slots = [assigner.assign(fd.face_ids.tolist()) for fd in fds]
     rng = np.random.default_rng(8)
     prev_x = rng.normal(size=(R, C, 2))
     prev_theta = np.array([[1.05, 0.02, 0.3, -0.2], [0.97, -0.01, 0.0, 0.1]])
-    return stack_block(CFG, fds, slots, T, F, rows_bucket(fds), prev_x=prev_x,
+    prev2_x = rng.normal(size=(R, C, 2))
+    return stack_block(cfg, fds, slots, T, F, rows_bucket(fds), prev_x=prev_x,
                        prev_theta=prev_theta, prev_tracks={0: 0, 1: 1} if faces else None,
-                       dtype=jnp.float64)
+                       prev2_x=prev2_x, dtype=jnp.float64)
 
 
 def _random_y(seed):
@@ -175,3 +183,74 @@ def test_multigrid_inverts_the_vertex_block_with_lines_and_held_links(x64, borde
 
     for g, w in zip(m_h(block, y), y):
         np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=1e-8, atol=1e-8)
+
+
+def _after(block, cfg, n, seed=9):
+    """Frames held one and two after the block's n frames (alink on both triples)."""
+    rng = np.random.default_rng(seed)
+    theta = np.array([[1.02, 0.01, -0.3, 0.2], [0.99, 0.0, 0.1, 0.0]])
+    return _core.held_after(block, cfg, n, rng.normal(size=(R, C, 2)), theta, {1: 1}, {1: 1},
+                            x2=rng.normal(size=(R, C, 2)), before=True)
+
+
+@pytest.mark.parametrize("n", [3, 1])
+def test_with_accel_and_held_frames_equals_jtj_of_the_residuals(x64, n):
+    # the solve's operator (_core._mv: normal_mv and the links to the frames held after) is
+    # J^T J of the solve's residuals (_core._fn), the second differences reaching two frames
+    # before the block and two after it; n = 1: the triple prev, frame 0, held-after frame
+    block = _block(cfg=CFG_A, n=n)
+    after = _after(block, CFG_A, n)
+    al, aa = np.asarray(block.alink), np.asarray(after.alink)
+    assert al[0] > 0 and (al[1] > 0) == (n >= 2) and np.all(al[n:] == 0)
+    assert aa[0, n - 1] > 0 and aa[1, n - 1] > 0 and np.count_nonzero(aa) == 2
+
+    @jax.jit
+    def both(block, after, v):
+        _, jvp = jax.linearize(lambda y: _core._fn(y, (block, after), CFG_A), v)
+        want = jax.linear_transpose(jvp, v)(jvp(v))[0]
+        data = _core._make_data(block, CFG_A, None, after)
+        return want, _core._mv(v, data, CFG_A)
+
+    for seed in (1, 2):
+        want, got = both(block, after, _random_y(seed))
+        for g, w in zip(got, want):
+            np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=1e-10, atol=1e-9)
+    # the term is really in it: without it the operator differs
+    base = normal_mv(_random_y(1), _block(n=n), CFG, face_rel(_block(n=n)))[0]
+    assert float(jnp.max(jnp.abs(base - got[0]))) > 1.0
+
+
+@pytest.mark.parametrize("border", ["exact", "soft"])
+def test_h0_with_accel_is_exact_with_held_frames(x64, border):
+    # no faces, no lines: the "h0" M inverts the vertex block exactly, the second differences
+    # (pentadiagonal in time) and the links to the frames held after included
+    cfg = CFG_A.replace(border=border, preconditioner="h0")
+    block = _block(faces=False, lines=False, cfg=cfg)
+    after = _after(block, cfg, T)
+    y = _mask(cfg, _random_y(6))
+
+    @jax.jit
+    def m_h(block, after, y):
+        data = _core._make_data(block, cfg, None, after)
+        return data.precond(_core._mv(y, data, cfg))
+
+    for g, w in zip(m_h(block, after, y), y):
+        np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=1e-8, atol=1e-8)
+
+
+@pytest.mark.parametrize("kind", ["mg", "h0"])
+def test_preconditioner_with_accel_is_symmetric_positive_definite(x64, kind):
+    cfg = CFG_A.replace(preconditioner=kind)
+    block = _block(cfg=cfg)
+    after = _after(block, cfg, T)
+
+    @jax.jit
+    def forms(block, after, u, v):
+        M = _core._make_data(block, cfg, None, after).precond
+        dot = lambda a, b: sum(jnp.vdot(x, y) for x, y in zip(a, b))  # noqa: E731
+        return dot(u, M(v)), dot(M(u), v), dot(u, M(u))
+
+    u, v = _mask(cfg, _random_y(4)), _mask(cfg, _random_y(5))
+    uMv, Muv, uMu = map(float, forms(block, after, u, v))
+    np.testing.assert_allclose(uMv, Muv, rtol=1e-10)
+    assert uMu > 0

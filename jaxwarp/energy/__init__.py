@@ -17,6 +17,7 @@ from ._data import (
 from ._lines import bilinear_weights, split_segments
 from ._weights import (
     LENGTH_CELLS,
+    accel_weight,
     face_scale_weights,
     face_vertex_weights,
     length_unit,
@@ -27,6 +28,7 @@ from ._weights import (
     temporal_weight,
 )
 from ._terms import (
+    accel_residual,
     boundary_residual,
     coherence_residual,
     edge_bending_residual,

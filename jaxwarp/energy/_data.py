@@ -24,7 +24,8 @@ from jaxtyping import Array, Float, Int
 from .._config import Config
 from ..projection import stereographic_mesh, uniform_grid
 from ._lines import split_segments
-from ._weights import face_scale_weights, face_vertex_weights, line_piece_weights, temporal_weight
+from ._weights import (accel_weight, face_scale_weights, face_vertex_weights, line_piece_weights,
+                       temporal_weight)
 
 __all__ = ["FrameData", "frame_data", "CompactFrame", "compact", "compact_frame", "expand",
            "as_frame_data", "check_segments", "Block", "stack_block", "rows_bucket",
@@ -338,6 +339,11 @@ class Block(eqx.Module):
     Shapes: R x C vertices, F face slots, K line rows per quad. Padding has zero weight.
     `prev_*` is the mesh and similarities held fixed before frame 0 (window and sequential modes);
     `tlink[0]` and `coh[0]` weight the links to them (0 when there is none).
+
+    `alink` and `prev2_x` are the second-difference term's (`Config.accel`, ours): `alink[t]` is
+    lambda_a on the triple t-2, t-1, t, with frames -1 and -2 the meshes `prev_x` and `prev2_x`
+    held before the block (0 where a frame of the triple is missing). Both are None when
+    lambda_a is 0: the term is then absent, and the solve is the one without it, bit for bit.
     """
 
     grid: Float[Array, "R C 2"]
@@ -352,6 +358,8 @@ class Block(eqx.Module):
     prev_theta: Float[Array, "F 4"]
     line_rows: Float[Array, "T Rq Cq K 8"]  # sqrt(w) * (k kron n) per piece, per quad, with
     # w = lambda_l tau nu (`line_piece_weights`: the taper near faces, per unit of length)
+    alink: Float[Array, " T"] | None = None  # lambda_a on the triple t-2, t-1, t (`accel_weight`)
+    prev2_x: Float[Array, "R C 2"] | None = None  # the mesh two before frame 0
 
 
 MAX_ROWS_PER_QUAD = 8
@@ -392,7 +400,7 @@ def _quad_rows(fd: FrameData, rq: int, cq: int, K: int, weight) -> np.ndarray:
 
 
 def stack_block(cfg: Config, frames: list, slots: list[dict], T: int, F: int, K: int, *,
-                prev_x=None, prev_theta=None, prev_tracks: dict | None = None,
+                prev_x=None, prev_theta=None, prev_tracks: dict | None = None, prev2_x=None,
                 temporal: bool = True, lines: bool = True, dtype=jnp.float32) -> Block:
     """Pad `frames` (a list of <= T `FrameData`) into a `Block`.
 
@@ -401,6 +409,8 @@ def stack_block(cfg: Config, frames: list, slots: list[dict], T: int, F: int, K:
         T, F, K: the padded frames, face slots and line rows per quad (`rows_bucket`).
         prev_x, prev_theta: displacement (R, C, 2) and similarities (F, 4) held fixed before
             frame 0, or None. `prev_tracks` maps track_id -> slot for `prev_theta`.
+        prev2_x: displacement (R, C, 2) held two frames before frame 0, or None; only the
+            second-difference term (`Config.accel` > 0) reads it, and only with `prev_x`.
         temporal: False drops the temporal and coherence terms (per-frame mode).
         lines: False drops the line term (per-frame mode: Shih et al. have none).
     """
@@ -456,6 +466,19 @@ def stack_block(cfg: Config, frames: list, slots: list[dict], T: int, F: int, K:
                 for s, tid in track_at[0].items():
                     if prev_tracks.get(tid) == s:
                         coh[0, s] = cfg.coherence
+    alink = None
+    if temporal and cfg.accel > 0:
+        # the triple t-2, t-1, t for t = 2 .. n-1 in the block; t = 1 needs prev_x, t = 0 both
+        alink = np.zeros(T)
+        w_acc = accel_weight(cfg)
+        alink[2:n] = w_acc
+        if prev_x is not None and n >= 2:
+            alink[1] = w_acc
+        if prev_x is not None and prev2_x is not None and n:
+            alink[0] = w_acc
+        prev2_x = np.zeros((R, C, 2)) if prev2_x is None else prev2_x
+    else:
+        prev2_x = None
     if prev_x is None:
         prev_x = np.zeros((R, C, 2))
     if prev_theta is None:
@@ -467,4 +490,6 @@ def stack_block(cfg: Config, frames: list, slots: list[dict], T: int, F: int, K:
         fscale=as_f(fscale), fempty=as_f(fempty), coh=as_f(coh), tlink=as_f(tlink),
         prev_x=as_f(prev_x), prev_theta=as_f(prev_theta),
         line_rows=as_f(line_rows),
+        alink=None if alink is None else as_f(alink),
+        prev2_x=None if prev2_x is None else as_f(prev2_x),
     )

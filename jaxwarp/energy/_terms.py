@@ -28,6 +28,7 @@ __all__ = [
     "edge_bending_residual",
     "boundary_residual",
     "temporal_residual",
+    "accel_residual",
     "coherence_residual",
     "line_residual",
     "residuals",
@@ -121,6 +122,25 @@ def temporal_residual(X, block: Block):
     return jnp.sqrt(block.tlink)[:, None, None, None] * (X - prev)
 
 
+def accel_residual(X, block: Block):
+    """The second-difference (acceleration) term, ours and not the paper's:
+    E_a = lambda_a sum_n ||v_i^(n) - 2 v_i^(n-1) + v_i^(n-2)||^2, as
+    sqrt(lambda_a) (X^(n) - 2 X^(n-1) + X^(n-2)), (T, R, C, 2) (the grid cancels: p - 2p + p = 0).
+
+    Row t is the triple t-2, t-1, t; rows 0 and 1 reach the meshes held before the block,
+    `prev2_x` and `prev_x` (frames -2 and -1), weighted by `alink[0]` and `alink[1]` (0 where the
+    schedule holds no such frame). With `Config.normalise` lambda_a carries the vertex's area
+    (`accel_weight`). Unlike Eq. temporal_term it does not penalise a steady motion, only its
+    changes. None when the block has no such term (`Block.alink` None: lambda_a = 0).
+    """
+    if block.alink is None:
+        return None
+    before = jnp.stack([block.prev2_x, block.prev_x])
+    ext = jnp.concatenate([before, X], axis=0)  # frames -2 .. T-1
+    d2 = ext[2:] - 2.0 * ext[1:-1] + ext[:-2]
+    return jnp.sqrt(block.alink)[:, None, None, None] * d2
+
+
 def coherence_residual(theta, block: Block):
     """Eq. coherence_embedding_term: ||S^(n) - S^(n-1)||_F^2 + ||t^(n) - t^(n-1)||^2 where the
     same track holds slot k in both frames. ||S||_F^2 = 2(a^2 + b^2), hence sqrt(2) on a, b.
@@ -149,8 +169,10 @@ def line_residual(X, block: Block):
 
 
 def residuals(y, block: Block, cfg: Config):
-    """All terms of Eq. total_cost_video as a tuple of residual arrays; y = (X, theta)."""
+    """All terms of Eq. total_cost_video as a tuple of residual arrays; y = (X, theta). The
+    second-difference term (ours, `accel_residual`) is last, where the block has it."""
     X, theta = y
+    accel = () if block.alink is None else (accel_residual(X, block),)
     return (
         face_residual(X, theta, block),
         scale_residual(theta, block),
@@ -160,4 +182,5 @@ def residuals(y, block: Block, cfg: Config):
         temporal_residual(X, block),
         coherence_residual(theta, block),
         line_residual(X, block),
+        *accel,
     )

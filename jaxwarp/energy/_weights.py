@@ -30,7 +30,8 @@ import numpy as np
 from .._config import Config
 
 __all__ = ["LENGTH_CELLS", "length_unit", "piece_lengths", "region_moments", "line_taper",
-           "line_piece_weights", "face_vertex_weights", "face_scale_weights", "temporal_weight"]
+           "line_piece_weights", "face_vertex_weights", "face_scale_weights", "temporal_weight",
+           "accel_weight"]
 
 LENGTH_CELLS = 64
 
@@ -152,3 +153,9 @@ def face_scale_weights(fd, cfg: Config) -> np.ndarray:
 def temporal_weight(cfg: Config) -> float:
     """lambda_t per vertex: times the cell's area h_x h_y / u^2 with `normalise`."""
     return float(cfg.temporal) * (_area_factor(cfg) if cfg.normalise else 1.0)
+
+
+def accel_weight(cfg: Config) -> float:
+    """lambda_a per vertex (the second-difference term, ours): times the cell's area
+    h_x h_y / u^2 with `normalise`, exactly as `temporal_weight`."""
+    return float(cfg.accel) * (_area_factor(cfg) if cfg.normalise else 1.0)

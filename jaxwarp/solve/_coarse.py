@@ -10,7 +10,14 @@ with the same energy, its temporal and coherence weights divided by k^2 (k frame
 differences between neighbouring nodes: sum_k lambda_t |e / k|^2 = lambda_t / k |e|^2, and each
 node stands for k frames of the spatial terms), the right-hand side restricted with the hat
 weights of linear interpolation, and adds the node corrections back, interpolated linearly in
-time. A Gauss-Seidel sweep after it removes what the nodes cannot see. On the 400-frame test clip
+time. A Gauss-Seidel sweep after it removes what the nodes cannot see.
+
+The second-difference term (`Config.accel`, ours) is divided by k^4: a smooth error of curvature
+e'' has second differences e'' over the frames and e'' k^2 over the nodes, so lambda_a / k^3 per
+node gives the clip's sum_n lambda_a |e''|^2 over the k frames a node stands for, and the same
+1 / k as the other terms makes k^4. (The Galerkin product of the hat interpolation would give
+k^3: a piecewise linear correction puts all of its curvature in kinks at the nodes, (D2 e_c / k)^2
+at each, which overstates a smooth error's by the factor k; the coarse step is for smooth error.) On the 400-frame test clip
 two such cycles take the largest vertex difference from the joint solve from 9 px to 0.01 px,
 where plain sweeps need about 15 (bench/full_segments.py).
 """
@@ -25,9 +32,10 @@ from ..energy import bucket, rows_bucket, stack_block
 from ._core import compile_count, solve_linear
 from ._driver import MIN_SLOTS
 
-__all__ = ["COARSE_NODES", "coarse_step", "nodes", "hat_weights", "coarse_correction"]
+__all__ = ["COARSE_NODES", "ACCEL_POWER", "coarse_step", "nodes", "hat_weights", "coarse_correction"]
 
 COARSE_NODES = 128  # the most nodes of one coarse problem (its padded block length)
+ACCEL_POWER = 4  # lambda_a / k^ACCEL_POWER on the nodes (module docstring)
 
 
 def coarse_step(n: int, cap: int = COARSE_NODES) -> int:
@@ -59,18 +67,21 @@ def hat_weights(n: int, nd: np.ndarray) -> np.ndarray:
 
 
 def coarse_correction(cfg: Config, node_frames, slots, grad_X: np.ndarray,
-                      grad_theta: np.ndarray, k: int, *, held_before: bool, F: int):
+                      grad_theta: np.ndarray, k: int, *, held_before: bool, F: int,
+                      held_before2: bool = False):
     """The two-grid correction (module docstring) of the meshes of n frames from the clip's
     gradient at them, ((n, R, C, 2), (n, F, 4)); `slots` are the n frames' face slots and
     `node_frames` the `FrameData` of the frames `nodes(n, k)`.
 
-    `held_before`: frame 0 is linked to a frame held before (its correction is 0). Returns the
+    `held_before`: frame 0 is linked to a frame held before (its correction is 0);
+    `held_before2`: and to one two before (the second-difference term's). Returns the
     correction ((n, R, C, 2), (n, F, 4)) float32, the CG steps and the compiles it took.
     """
     n = len(slots)
     nd = nodes(n, k)
     P = hat_weights(n, nd).astype(np.float32)
     coarse = cfg.replace(temporal=cfg.temporal / k**2, coherence=cfg.coherence / k**2,
+                         accel=cfg.accel / k**ACCEL_POWER,
                          tol_px=min(cfg.tol_px, 1e-3), max_iters=max(cfg.max_iters, 1000))
     cf = list(node_frames)
     cs = [slots[i] for i in nd]
@@ -79,7 +90,8 @@ def coarse_correction(cfg: Config, node_frames, slots, grad_X: np.ndarray,
     kw = {}
     if held_before:
         kw = dict(prev_x=np.zeros((cfg.rows, cfg.cols, 2)), prev_theta=np.zeros((Fc, 4)),
-                  prev_tracks=cs[0])
+                  prev_tracks=cs[0],
+                  prev2_x=np.zeros((cfg.rows, cfg.cols, 2)) if held_before2 else None)
     block = stack_block(coarse, cf, cs, T, Fc, rows_bucket(cf), **kw)
     rX = np.zeros((T, cfg.rows, cfg.cols, 2))
     rT = np.zeros((T, Fc, 4))

@@ -9,6 +9,8 @@ A block's frames can be tied to fixed frames on either side: the frame before th
 `Block` itself (`prev_x`, `prev_theta`, `tlink[0]`, `coh[0]`), the frame after through a
 `HeldAfter`: the same temporal and coherence terms (Eq. temporal_term, Eq.
 coherence_embedding_term) on the link from the block's last frame to a mesh held fixed after it.
+The second-difference term (`Config.accel`, ours) reaches two frames each way: `prev2_x` in the
+`Block`, and the two frames held after it in the `HeldAfter` (`x`, `x2`).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from equinox.internal import ω
 from jaxtyping import Array, Bool, Float, Int, PyTree, Scalar
 
 from .._config import Config
-from ..energy import Block, residuals
+from ..energy import Block, accel_weight, residuals
 from ._cache import Exported, variants
 from ._normal import FaceGeometry, Preconditioner, Stencil, face_rel, face_window
 from ._normal import free_mask, make_preconditioner, normal_mv, stencil
@@ -69,24 +71,34 @@ class HeldAfter(eqx.Module):
         x: (R, C, 2) the held frame's displacement.
         coh: (T, F) lambda_c where slot k of frame t holds the held frame's track in that slot.
         theta: (F, 4) the held frame's similarities, by slot.
+        alink: (2, T) lambda_a on the second differences that cross the block's end (ours,
+            `Config.accel`): row 0 on the triple t-1, t, h1 and row 1 on t, h1, h2, with h1 = `x`
+            and h2 = `x2` the two frames held after the block (nonzero at its last real frame
+            only; frame t-1 = -1 is the block's `prev_x`). None when the block has no such term.
+        x2: (R, C, 2) the frame two after the block (None with `alink`).
     """
 
     tlink: Float[Array, " T"]
     x: Float[Array, "R C 2"]
     coh: Float[Array, "T F"]
     theta: Float[Array, "F 4"]
+    alink: Float[Array, "2 T"] | None = None
+    x2: Float[Array, "R C 2"] | None = None
 
 
 _COH_SCALE = np.array([math.sqrt(2.0), math.sqrt(2.0), 1.0, 1.0])  # ||S||_F^2 = 2(a^2 + b^2)
 
 
 def held_after(block: Block, cfg: Config, n: int | None = None, x=None, theta=None,
-               tracks: dict | None = None, slots: dict | None = None) -> HeldAfter:
+               tracks: dict | None = None, slots: dict | None = None, *, x2=None,
+               before: bool = False) -> HeldAfter:
     """The `HeldAfter` of a block whose real frames are 0 .. n - 1 (n frames, the rest padding).
 
     `x` (R, C, 2) and `theta` (F', 4) are the held frame's displacement and similarities by slot,
     `tracks` its track -> slot map and `slots` the block's last frame's. None for `x`: no frame
-    is held after the block (all links zero).
+    is held after the block (all links zero). `x2` is the frame held two after the block (None:
+    none), and `before` whether the block holds a frame before it (`prev_x`): only the
+    second-difference term reads them (the triple n-2, n-1, n of a one-frame block needs it).
     """
     T, F = block.fw.shape[:2]
     R, C = block.grid.shape[:2]
@@ -107,18 +119,38 @@ def held_after(block: Block, cfg: Config, n: int | None = None, x=None, theta=No
             if s < F and present[s] and (tracks or {}).get(tid) == s:
                 coh[n - 1, s] = cfg.coherence
     put = lambda a: jax.device_put(np.asarray(a, dt))  # noqa: E731 (on the host: no compile)
-    return HeldAfter(tlink=put(tl), x=put(hx), coh=put(coh), theta=put(th))
+    if block.alink is None:
+        return HeldAfter(tlink=put(tl), x=put(hx), coh=put(coh), theta=put(th))
+    al = np.zeros((2, T))
+    hx2 = np.zeros((R, C, 2))
+    if x is not None and n:
+        w_acc = accel_weight(cfg)
+        if n >= 2 or before:
+            al[0, n - 1] = w_acc
+        if x2 is not None:
+            al[1, n - 1] = w_acc
+            hx2 = np.asarray(x2, np.float64)
+    return HeldAfter(tlink=put(tl), x=put(hx), coh=put(coh), theta=put(th), alink=put(al),
+                     x2=put(hx2))
 
 
-def held_after_residuals(y: Solution, after: HeldAfter):
+def held_after_residuals(y: Solution, after: HeldAfter, block: Block | None = None):
     """Eq. temporal_term and Eq. coherence_embedding_term on the links to the frame held after
     the block: sqrt(lambda_t) (v^(n+1) - v^(n)) and sqrt(lambda_c) (S, t)^(n+1) - (S, t)^(n),
-    ((T, R, C, 2), (T, F, 4)); zero where `after` has no link."""
+    ((T, R, C, 2), (T, F, 4)); zero where `after` has no link. With the second-difference term
+    (`after.alink`, ours; `block` gives `prev_x`) also sqrt(lambda_a) (h1 - 2 v^(t) + v^(t-1))
+    and sqrt(lambda_a) (h2 - 2 h1 + v^(t)) (two more (T, R, C, 2))."""
     X, theta = y
     rx = jnp.sqrt(after.tlink)[:, None, None, None] * (after.x - X)
     scale = jnp.asarray(_COH_SCALE, theta.dtype)
     rth = jnp.sqrt(after.coh)[..., None] * (after.theta - theta) * scale
-    return rx, rth
+    if after.alink is None:
+        return rx, rth
+    prev = jnp.concatenate([block.prev_x[None], X[:-1]], axis=0)
+    a = jnp.sqrt(after.alink)[:, :, None, None, None]
+    ra0 = a[0] * (after.x - 2.0 * X + prev)
+    ra1 = a[1] * (after.x2 - 2.0 * after.x + X)
+    return rx, rth, ra0, ra1
 
 
 def identity_start(block: Block) -> Solution:
@@ -160,13 +192,14 @@ def _make_data(block: Block, cfg: Config, window=None, after: HeldAfter | None =
         after = held_after(block, cfg)
     sten = stencil(block, cfg, rel)
     return _Data(block, after, rel, sten,
-                 make_preconditioner(block, cfg, rel, sten, after_tlink=after.tlink, after_coh=after.coh))
+                 make_preconditioner(block, cfg, rel, sten, after_tlink=after.tlink,
+                                     after_coh=after.coh, after_alink=after.alink))
 
 
 def _fn(y: Solution, args: tuple[Block, HeldAfter], cfg: Config):
     """The residuals of Eq. total_cost_video over the block, with the links held after it."""
     block, after = args
-    return (*residuals(y, block, cfg), *held_after_residuals(y, after))
+    return (*residuals(y, block, cfg), *held_after_residuals(y, after, block))
 
 
 def _mv(y: Solution, data: _Data, cfg: Config):
@@ -176,6 +209,12 @@ def _mv(y: Solution, data: _Data, cfg: Config):
     a = data.after
     out = out + a.tlink[:, None, None, None] * X
     out_th = out_th + a.coh[..., None] * jnp.asarray(_COH_SCALE**2, theta.dtype) * theta
+    if a.alink is not None:  # the second differences across the block's end (ours)
+        a0, a1 = (a.alink[i][:, None, None, None] for i in range(2))
+        prev = jnp.concatenate([jnp.zeros_like(X[:1]), X[:-1]], axis=0)
+        d = a0 * (prev - 2.0 * X)  # the triple t-1, t, h1 (h1 held: 0 here)
+        out = out - 2.0 * d + jnp.concatenate([d[1:], jnp.zeros_like(d[:1])], axis=0)
+        out = out + a1 * X  # the triple t, h1, h2
     return out, out_th
 
 

@@ -163,8 +163,10 @@ class BlockDriver:
         K = max(self.K, rows_bucket(frames)) if self.lines else 1
         return F, min(K, MAX_ROWS_PER_QUAD)
 
-    def _stack(self, frames, slots, T, before, after):
-        """The padded `Block` of the frames, its `HeldAfter` (or None) and its (T, F, K)."""
+    def _stack(self, frames, slots, T, before, after, before2=None, after2=None):
+        """The padded `Block` of the frames, its `HeldAfter` (or None) and its (T, F, K);
+        `before2` and `after2` are the frames held two before and two after (only the
+        second-difference term, `Config.accel`, reads them)."""
         cfg = self.cfg
         n = len(frames)
         if n == 0:
@@ -174,12 +176,15 @@ class BlockDriver:
         kw = {}
         if self.temporal and before is not None:
             kw = dict(prev_x=before.x, prev_theta=_theta_rows(before.theta, F),
-                      prev_tracks=before.slots)
+                      prev_tracks=before.slots,
+                      prev2_x=None if before2 is None else before2.x)
         block = stack_block(cfg, list(frames), list(slots), T, F, K, temporal=self.temporal,
                             lines=self.lines, **kw)
         hold = None
         if self.temporal and after is not None:
-            hold = held_after(block, cfg, n, after.x, after.theta, after.slots, slots[n - 1])
+            hold = held_after(block, cfg, n, after.x, after.theta, after.slots, slots[n - 1],
+                              x2=None if after2 is None else after2.x,
+                              before=before is not None)
         return block, hold, (T, F, K)
 
     def _window(self, block, key) -> tuple[int, int]:
@@ -190,12 +195,14 @@ class BlockDriver:
 
     def gradient(self, frames: Sequence[FrameData], slots: Sequence[dict], y: Sequence, *,
                  T: int | None = None, before: Held | None = None,
-                 after: Held | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 after: Held | None = None, before2: Held | None = None,
+                 after2: Held | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The energy's gradient at y (per frame (X, theta)) with respect to the frames'
         unknowns, with the neighbours held: ((n, R, C, 2), (n, F, 4)) float64. With both
-        neighbours held it is the whole clip's gradient restricted to these frames."""
+        neighbours held (two each way with `Config.accel`) it is the whole clip's gradient
+        restricted to these frames."""
         n = len(frames)
-        block, hold, (T, F, K) = self._stack(frames, slots, T, before, after)
+        block, hold, (T, F, K) = self._stack(frames, slots, T, before, after, before2, after2)
         y0 = tuple(jax.device_put(a) for a in host_start(block, list(y)))
         c0 = compile_count()
         gX, gth = block_gradient(block, y0, self.cfg, after=hold)
@@ -204,7 +211,8 @@ class BlockDriver:
 
     def solve(self, frames: Sequence[FrameData], slots: Sequence[dict], *, T: int | None = None,
               before: Held | None = None, after: Held | None = None,
-              warm: Sequence | None = None) -> BlockResult:
+              warm: Sequence | None = None, before2: Held | None = None,
+              after2: Held | None = None) -> BlockResult:
         """Solve frames (n <= T `FrameData`) as one block.
 
         Args:
@@ -212,10 +220,13 @@ class BlockDriver:
             T: the padded length (default `time_bucket(n)`).
             before, after: the frames held fixed just before and just after the block, or None
                 (ignored without the temporal terms).
+            before2, after2: the frames held two before and two after it, or None: the
+                second-difference term (`Config.accel`) reaches them (ignored without it, and
+                `before2` without `before`).
             warm: per frame an (X (R, C, 2), theta (F', 4)) to start from, or None (identity).
         """
         n = len(frames)
-        block, hold, key = self._stack(frames, slots, T, before, after)
+        block, hold, key = self._stack(frames, slots, T, before, after, before2, after2)
         T, F, K = key
         # made on the host and put on the device as they are: no device op to compile
         y0 = tuple(jax.device_put(a) for a in host_start(block, None if warm is None else list(warm)))

@@ -34,7 +34,8 @@ from ._h0 import make_h0_solve
 from ._multigrid import border_mask, make_multigrid
 
 __all__ = ["FaceGeometry", "face_rel", "face_window", "Stencil", "stencil", "stencil_mv", "normal_mv",
-           "Preconditioner", "make_preconditioner", "exact_border", "free_mask", "theta_blocks"]
+           "Preconditioner", "make_preconditioner", "exact_border", "free_mask", "theta_blocks",
+           "accel_mv", "accel_bands", "accel_chain", "MG_ACCEL_CHAIN"]
 
 BORDERS = ("exact", "soft")
 
@@ -316,6 +317,8 @@ def normal_mv(y, block: Block, cfg: Config, rel, sten: Stencil | None = None):
     tl = block.tlink[:, None, None, None]
     d = tl * (X - jnp.concatenate([jnp.zeros_like(X[:1]), X[:-1]], axis=0))
     out = out + d - jnp.concatenate([d[1:], jnp.zeros_like(d[:1])], axis=0)
+    if block.alink is not None:  # the second-difference term (ours), frames -2 and -1 held
+        out = out + accel_mv(X, block.alink)
     # faces: [[diag(fw), -B], [-B^T, gram]] with B theta = sum_k fw_k A_i theta_k
     out = out - _face_force(theta, rel)
     out_th = _small_mv(rel.gram, theta) - _face_moment(X, rel)
@@ -326,6 +329,56 @@ def normal_mv(y, block: Block, cfg: Config, rel, sten: Stencil | None = None):
         theta - jnp.concatenate([jnp.zeros_like(theta[:1]), theta[:-1]], axis=0))
     out_th = out_th + dc - jnp.concatenate([dc[1:], jnp.zeros_like(dc[:1])], axis=0)
     return out, out_th
+
+
+def _shift(a, k: int):
+    """a[t - k] along axis 0 (k > 0: later; k < 0: earlier), zero where out of range."""
+    T = a.shape[0]
+    pad = [(0, 0)] * a.ndim
+    if k > 0:
+        pad[0] = (k, 0)
+        return jnp.pad(a, pad)[:T]
+    pad[0] = (0, -k)
+    return jnp.pad(a, pad)[-k:]
+
+
+def accel_mv(X, alink):
+    """D2^T diag(alink) D2 X: the second-difference term's part of J^T J on the block's frames,
+    with the frames before the block held (0 here), (T, R, C, 2)."""
+    d = alink[:, None, None, None] * (X - 2.0 * _shift(X, 1) + _shift(X, 2))
+    return d - 2.0 * _shift(d, -1) + _shift(d, -2)
+
+
+def accel_bands(alink, after_alink=None):
+    """The second-difference term's part of the vertex block as a pentadiagonal matrix in time:
+    (diagonal, coupling t to t-1, coupling t to t-2), each (T,), the held frames' triples
+    included (`after_alink` (2, T), `HeldAfter.alink`, or None)."""
+    a1, a2 = _shift(alink, -1), _shift(alink, -2)  # alink[t + 1], alink[t + 2]
+    diag = alink + 4.0 * a1 + a2
+    e = -2.0 * (alink + a1)
+    if after_alink is not None:
+        h0, h1 = after_alink[0], after_alink[1]
+        diag = diag + 4.0 * h0 + _shift(h0, -1) + h1
+        e = e - 2.0 * h0
+    e = e.at[0].set(0.0)
+    f = alink.at[:2].set(0.0) if alink.shape[0] >= 2 else jnp.zeros_like(alink)
+    return diag, e, f
+
+
+# The multigrid holds the second-difference term approximately, as this many times lambda_a
+# added to the links of its first-difference chain (its time lines are tridiagonal): measured in
+# CG iterations on bench scenes (see `make_preconditioner`).
+MG_ACCEL_CHAIN = 2.0
+
+
+def accel_chain(alink, after_alink=None, c: float = MG_ACCEL_CHAIN):
+    """The links c (alink[t] + alink[t + 1]) / 2 on t-1 -> t that stand in for the second
+    differences in a tridiagonal chain, and those to the frame held after, ((T,), (T,))."""
+    links = 0.5 * c * (alink + _shift(alink, -1))
+    after = jnp.zeros_like(alink)
+    if after_alink is not None:
+        after = 0.5 * c * (after_alink[0] + after_alink[1])
+    return links, after
 
 
 class Preconditioner(eqx.Module):
@@ -378,28 +431,40 @@ def theta_blocks(block: Block, rel: FaceGeometry):
 
 
 def make_preconditioner(block: Block, cfg: Config, rel, sten: Stencil | None = None,
-                        kind: str | None = None, after_tlink=None, after_coh=None) -> Preconditioner:
+                        kind: str | None = None, after_tlink=None, after_coh=None,
+                        after_alink=None) -> Preconditioner:
     """The preconditioner of a block's J^T J: `kind` "mg" (the multigrid V-cycle on the vertex
     block, lines and faces included) or "h0" (the exact inverse of its line- and face-free part);
     None takes `cfg.preconditioner`. `sten` is the block's `Stencil` (built here when None).
     `after_tlink` (T,) and `after_coh` (T, F) are the links to a frame held fixed after the block
     (`HeldAfter`): they add lambda_t to the vertices' and lambda_c (2, 2, 1, 1) to the
-    similarities' diagonal, and are held exactly (None: no such links)."""
+    similarities' diagonal, and are held exactly (None: no such links).
+
+    The second-difference term (`block.alink`, `after_alink` (2, T); ours) is held exactly by H0
+    (a pentadiagonal solve in time per spatial mode), so H0 stays below the vertex block and the
+    multigrid's error check (`Preconditioner.estimate`) stays an overestimate. The multigrid's
+    time lines are tridiagonal: it holds the term as `MG_ACCEL_CHAIN` lambda_a more on its chain
+    (`accel_chain`), which is not exact, only a preconditioner."""
     dt = block.fw.dtype
     mask = free_mask(cfg, dt)
     if kind is None:
         kind = getattr(cfg, "preconditioner", "h0")
     if after_tlink is None:
         after_tlink = jnp.zeros_like(block.tlink)
+    bands = None if block.alink is None else accel_bands(block.alink, after_alink)
     if kind == "mg":
         if sten is None:
             sten = stencil(block, cfg, rel)
         eye = jnp.eye(2, dtype=dt)
-        coef = sten.coef.at[0].add(after_tlink[:, None, None, None, None] * eye)
-        vertex = make_multigrid(coef, block.tlink, exact_border(cfg))
-        check = make_h0_solve(cfg, block.tlink, mask, after_tlink)
+        tlink_mg, after_mg = block.tlink, after_tlink
+        if block.alink is not None:
+            links, held = accel_chain(block.alink, after_alink)
+            tlink_mg, after_mg = block.tlink + links, after_tlink + held
+        coef = sten.coef.at[0].add(after_mg[:, None, None, None, None] * eye)
+        vertex = make_multigrid(coef, tlink_mg, exact_border(cfg))
+        check = make_h0_solve(cfg, block.tlink, mask, after_tlink, bands)
     elif kind == "h0":
-        vertex = make_h0_solve(cfg, block.tlink, mask, after_tlink)
+        vertex = make_h0_solve(cfg, block.tlink, mask, after_tlink, bands)
         check = None
     else:
         raise ValueError(f"preconditioner must be 'mg' or 'h0', got {kind!r}")

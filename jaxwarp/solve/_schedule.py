@@ -121,6 +121,7 @@ class StreamSchedule(_Base):
         self.past, self.lookahead, self.stride = past, lookahead, stride
         self.next = 0
         self._held: Held | None = None  # frame next - 1 as emitted
+        self._held2: Held | None = None  # frame next - 2 (the second-difference term reads it)
         self._warm: dict[int, tuple] = {}  # frame -> (X, theta) of the latest block holding it
 
     def has_ready(self) -> bool:
@@ -148,12 +149,14 @@ class StreamSchedule(_Base):
         T = min(self.lookahead + 1, time_bucket(received))
         last = self._warm.get(max(self._warm)) if self._warm else None
         warm = [self._warm.get(i, last) for i in idx]
-        res = self.driver.solve(frames, slots, T=T, before=self._held, warm=warm)
+        res = self.driver.solve(frames, slots, T=T, before=self._held, warm=warm,
+                                before2=self._held2)
         self._warm = {i: (res.X[j], res.theta[j]) for j, i in enumerate(idx)}
         out = []
         for m in range(n, n + count):
             j = m - n
             e, X = self._emit(m, res.X[j], res.theta[j], frames[j], slots[j], res)
+            self._held2 = self._held
             self._held = Held(X, res.theta[j].copy(), dict(slots[j]))
             self._warm[m] = (X, res.theta[j])
             out.append(e)
@@ -172,6 +175,7 @@ class FullSchedule(_Base):
                  overlap: int = FULL_OVERLAP):
         super().__init__(cfg, grid, store, driver)
         self._held: Held | None = None  # the last frame emitted
+        self._held2: Held | None = None  # the one before it (for the second-difference term)
         self.block, self.cycles = int(block), int(cycles)
         self.window, self.overlap = max(int(window), 2 * int(block)), int(overlap)
         self.sweep_change: list[float] = []  # per sweep, the largest vertex change it made
@@ -225,18 +229,20 @@ class FullSchedule(_Base):
             wX, wT = warm
             known = min(n, len(wX))
             X[:known], TH[:known, :wT.shape[1]] = wX[:known], wT[:known, :F]
-        first = self._held
+        first, first2 = self._held, self._held2
 
-        def held(j):  # frame a + j as held: the emitted frame before the window, or the state
+        def held(j, upto=n):  # frame a + j as held: an emitted frame before the window, the
+            # state, or None (none there, or at or after `upto`)
+            if j < -2 or j >= upto:
+                return None
             if j < 0:
-                return first
+                return first if j == -1 else first2
             return Held(X[j].astype(np.float64), TH[j].astype(np.float64), slots[j])
 
-        def solve(lo, hi, after: bool):
+        def solve(lo, hi, upto: int):  # the frames after the block held up to frame upto
             frames, sl = fetch(lo, hi)
-            res = self.driver.solve(frames, sl, T=B,
-                                    before=held(lo - 1) if (lo or first) else None,
-                                    after=held(hi) if after and hi < n else None,
+            res = self.driver.solve(frames, sl, T=B, before=held(lo - 1), after=held(hi, upto),
+                                    before2=held(lo - 2), after2=held(hi + 1, upto),
                                     warm=[(X[j], TH[j]) for j in range(lo, hi)])
             change = float(np.abs(res.X - X[lo:hi]).max())
             X[lo:hi], TH[lo:hi] = res.X, res.theta
@@ -244,7 +250,7 @@ class FullSchedule(_Base):
 
         # a forward sweep: the frame after a block free unless it has a mesh already
         for lo in range(0, n, B):
-            solve(lo, min(n, lo + B), after=min(n, lo + B) < known)
+            solve(lo, min(n, lo + B), upto=known)
         for c in range(self.cycles):
             gX = np.zeros(X.shape, np.float32)
             gT = np.zeros(TH.shape, np.float32)
@@ -253,12 +259,12 @@ class FullSchedule(_Base):
                 frames, sl = fetch(lo, hi)
                 gX[lo:hi], gT[lo:hi] = self.driver.gradient(
                     frames, sl, [(X[j], TH[j]) for j in range(lo, hi)], T=B,
-                    before=held(lo - 1) if (lo or first) else None,
-                    after=held(hi) if hi < n else None)
+                    before=held(lo - 1), after=held(hi), before2=held(lo - 2),
+                    after2=held(hi + 1))
             nd = nodes(n, k)
             dX, dT, _, _ = coarse_correction(cfg, [self.store.frame(a + j)[0] for j in nd],
                                              slots, gX, gT, k, held_before=first is not None,
-                                             F=F)
+                                             F=F, held_before2=first2 is not None)
             X += dX
             TH += dT
             step = float(np.abs(dX).max())
@@ -269,7 +275,7 @@ class FullSchedule(_Base):
             cuts = [0] + list(range(off, n, B)) + [n]
             swept = 0.0
             for lo, hi in zip(cuts[:-1], cuts[1:]):
-                res, change, frames = solve(lo, hi, after=True)
+                res, change, frames = solve(lo, hi, upto=n)
                 swept = max(swept, change)
                 if last:
                     for j in range(lo, min(hi, end - a)):
@@ -277,6 +283,7 @@ class FullSchedule(_Base):
                                            TH[j].astype(np.float64), frames[j - lo], slots[j],
                                            res, error_px=res.error_px + change)
                         X[j] = Xj
+                        self._held2 = self._held
                         self._held = Held(Xj, TH[j].astype(np.float64), dict(slots[j]))
                         yield e
             self.sweep_change.append(swept)
