@@ -23,6 +23,8 @@ def make_block():
         block = dataclasses.replace(block, dstereo=jnp.zeros_like(block.dstereo))
         for name, value in fields.items():
             old = getattr(block, name)  # AttributeError for an unknown field
+            if old is None:  # an optional field (the second-difference term's): its kin's shape
+                old = {"alink": block.tlink, "prev2_x": block.prev_x}[name]
             if np.shape(value) != old.shape:
                 raise ValueError(f"{name} must have shape {old.shape}, got {np.shape(value)}")
             block = dataclasses.replace(block, **{name: jnp.asarray(value, old.dtype)})

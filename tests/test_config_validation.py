@@ -25,6 +25,9 @@ BASE = dict(height=120, width=160, rows=7, cols=9, face=32.0, smooth=1.0, edge=2
     ("height", 1, "frame size must be at least 2x2"),
     ("face_expand", 0.0, "Config.face_expand"),
     ("region_softness", -0.5, "region_softness"),
+    ("accel", -1.0, "weight accel must be finite and >= 0"),
+    ("accel", math.inf, "weight accel must be a finite number"),
+    ("accel", math.nan, "weight accel"),
 ])
 def test_a_bad_field_is_named(field, value, match):
     with pytest.raises(ValueError, match=match):
