@@ -82,6 +82,26 @@ def test_long_full_mode_matches_the_joint_block(clip, joint):
     assert [e.slots for e in out] == joint[1]
 
 
+def test_long_full_mode_matches_the_joint_block_with_accel(clip):
+    # with the second-difference term (`Config.accel`) each block holds two frames each way
+    # (the triples crossing its ends) and the coarse step scales lambda_a: the same fixed point
+    cfg = CFG.replace(accel=64.0)
+    fds = [frame_data(cfg, clip[2], clip[1][t], None, _lines(t)) for t in range(N)]
+    a = SlotAssigner(reserve=MAX_GAP)
+    slots = [a.assign(fd.face_ids.tolist()) for fd in fds]
+    joint = BlockDriver(cfg).solve(fds, slots, T=time_bucket(N))
+    s = MeshSolver(cfg, "full", n_frames=N, block=BLOCK)
+    for fd in fds:
+        s.push(fd)
+    out = list(s.finish())
+    grid = uniform_grid(H, W, 13, 17)
+    meshes = np.stack([e.mesh for e in out])
+    diff = np.abs(meshes - (grid + joint.X)).max()
+    print(f"with accel: Gauss-Seidel + coarse correction vs joint: {diff:.4f} px, {s.stats}")
+    assert joint.converged and diff <= 0.01
+    assert s.stats.converged and s.stats.sweep_change[-1] < 0.02
+
+
 def test_plain_sweeps_alone_do_not_get_there(clip, joint):
     # without the coarse correction's help (one cycle) the same blocks stay well away: the
     # coarse step is what makes long full mode exact
