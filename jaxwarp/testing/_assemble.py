@@ -7,6 +7,9 @@ paper's own method, SciPy's LSMR (bench/solve.py). Needs SciPy.
 With the exact border (`Config.border == "exact"`) Eq. boundary_cost has no rows and the fixed
 border unknowns are eliminated: `free_columns` marks the others, and `direct_solve` solves the
 normal equations over them only (the fixed ones stay 0).
+
+The second-difference term (`Config.accel`, ours; `Block.alink`) has its rows where the block has
+it: frames -1 and -2 are the held meshes `prev_x` and `prev2_x`, moved to the right-hand side.
 """
 
 from __future__ import annotations
@@ -64,7 +67,8 @@ def assemble(block: Block, cfg: Config):
     """Return (A, b) as a scipy.sparse CSR matrix and a vector, float64."""
     import scipy.sparse as sp
 
-    g = {k: np.asarray(v, dtype=np.float64) for k, v in vars(block).items()}
+    g = {k: None if v is None else np.asarray(v, dtype=np.float64)
+         for k, v in vars(block).items()}
     T, R, C, _ = g["dstereo"].shape
     F = g["fw"].shape[1]
     nX = T * R * C * 2
@@ -143,6 +147,19 @@ def assemble(block: Block, cfg: Config):
                             row([(vid(0, r, c, d), s)], s * g["prev_x"][r, c, d])
                         else:
                             row([(vid(t, r, c, d), s), (vid(t - 1, r, c, d), -s)])
+                # second differences (ours): X_t - 2 X_{t-1} + X_{t-2}, held frames on the rhs
+                wa = 0.0 if g.get("alink") is None else g["alink"][t]
+                if wa > 0:
+                    s = math.sqrt(wa)
+                    held = {-1: g["prev_x"], -2: g["prev2_x"]}
+                    for d in range(2):
+                        entries, target = [], 0.0
+                        for f_, coef in ((t, 1.0), (t - 1, -2.0), (t - 2, 1.0)):
+                            if f_ >= 0:
+                                entries.append((vid(f_, r, c, d), s * coef))
+                            else:
+                                target -= s * coef * held[f_][r, c, d]
+                        row(entries, target)
         # lines: n . (X_q k) = 0, one row per quad and line row
         rows_t = g["line_rows"][t]
         for r, c, k in zip(*np.nonzero(np.any(rows_t != 0, axis=-1))):
