@@ -32,7 +32,7 @@ METRICS = ("face_error", "face_error_dropped", "face_error_present", "line_bend"
 # Config fields `stack_block` folds into the block; the solver compiled for `solve(fast=True)`
 # has them at fixed values.
 _FOLDED = dict(face=1.0, line=1.0, temporal=1.0, coherence=1.0, scale=1.0, normalise=False,
-               line_taper_inner=0.0, line_taper_outer=0.0)
+               line_taper_inner=0.0, line_taper_outer=0.0, accel=1.0)
 
 
 def config(scene, preset: str = "default", **overrides):

@@ -366,14 +366,18 @@ def accel_bands(alink, after_alink=None):
 
 
 # The multigrid holds the second-difference term approximately, as this many times lambda_a
-# added to the links of its first-difference chain (its time lines are tridiagonal): measured in
-# CG iterations on bench scenes (see `make_preconditioner`).
-MG_ACCEL_CHAIN = 2.0
+# added to the links of its first-difference chain (its time lines are tridiagonal). 4 bounds
+# the term from above ((2 - 2 cos w)^2 <= 4 (2 - 2 cos w)); full mode on training scene 2
+# (640x480, 16 frames, default preset) took 66, 66, 68, 66 CG iterations at lambda_a 0, 32, 128,
+# 512 with it, 66, 67, 74, 83 with 2 and 66, 74, 117, 197 without (0); H0 (exact) 352-358.
+MG_ACCEL_CHAIN = 4.0
 
 
-def accel_chain(alink, after_alink=None, c: float = MG_ACCEL_CHAIN):
+def accel_chain(alink, after_alink=None, c: float | None = None):
     """The links c (alink[t] + alink[t + 1]) / 2 on t-1 -> t that stand in for the second
-    differences in a tridiagonal chain, and those to the frame held after, ((T,), (T,))."""
+    differences in a tridiagonal chain, and those to the frame held after, ((T,), (T,));
+    c None: `MG_ACCEL_CHAIN`."""
+    c = MG_ACCEL_CHAIN if c is None else c
     links = 0.5 * c * (alink + _shift(alink, -1))
     after = jnp.zeros_like(alink)
     if after_alink is not None:

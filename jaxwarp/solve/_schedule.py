@@ -2,19 +2,22 @@
 
 - sequential K, stride S (Eq. temporal_term_seq plus K lookahead frames): once frame n + K has
   arrived, frames n .. n + K are one block, frame n - 1 is held at the mesh already emitted for
-  it, and frames n .. n + S - 1 are emitted.
+  it, and frames n .. n + S - 1 are emitted. With the second-difference term (`Config.accel`,
+  ours) frame n - 2 is held as emitted too: it ties the velocity across the emitted frame.
 - window P, K: the same block, with the P past frames n - P .. n - 1 held at their emitted
   meshes. Under the paper's first-difference temporal and coherence terms only frame n - 1 of
   them enters the energy, so the solve is sequential K's: a window never moves a frame it has
   emitted, and P cannot add wobble. (A free past, as this mode solved before, re-solved frames
-  the viewer had already seen and wobbled every P + 1 frames.)
+  the viewer had already seen and wobbled every P + 1 frames.) With `Config.accel` frames n - 1
+  and n - 2 enter, as in sequential K.
 - per_frame (Shih et al. 2019): each frame its own block, without the temporal and line terms.
 - full (Eq. total_cost_video over the whole clip): one block for a clip of up to `FULL_BLOCK`
   frames. A longer clip is solved by block Gauss-Seidel in blocks of `FULL_BLOCK` frames (one
   compile): a forward sweep (the frame before each block held, the frame after it free), then
   cycles of a coarse correction in time (`_coarse`: the same energy on every k-th frame, for the
   error that is smooth over hundreds of frames, which sweeps alone remove slowly) and a sweep
-  with both neighbours held, the block boundaries moved by half a block from one sweep to the
+  with both neighbours held (two frames each way with `Config.accel`, whose second differences
+  reach that far), the block boundaries moved by half a block from one sweep to the
   next, until a cycle changes less than `FULL_TOL` (at most `FULL_CYCLES`). Each block solve is
   exact for its neighbours, so this converges to the joint solve (0.002 px on 1000 frames at
   1080p, bench/full_segments.py). The last sweep emits block by block. A clip longer than
