@@ -40,7 +40,7 @@ from . import tune_eval as E
 from ._common import git_commit
 
 LIMITS = {"far_bend": 0.10, "beside_bend": 0.6, "wobble": 0.06}
-LOG_FIELDS = ("face", "line", "temporal", "coherence", "smooth", "edge", "scale")
+LOG_FIELDS = ("face", "line", "temporal", "coherence", "smooth", "edge", "scale", "accel")
 LINEAR_STEP = 0.5  # the taper's radii
 
 

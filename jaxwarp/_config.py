@@ -55,11 +55,12 @@ class Config:
             "soft" is the paper's Eq. boundary_cost with weight `boundary`.
         preconditioner: the CG preconditioner of the solve's vertex block: "h0" (the exact
             inverse of its line- and face-free part) or "mg" (a multigrid V-cycle with the lines
-            and faces in it: fewer iterations, slower in wall time; bench/solve.py).
+            and faces in it: fewer iterations, and faster in wall time on the default preset's
+            stiff weights; bench/solve.py).
         accel: lambda_a of the second-difference (acceleration) term
             lambda_a sum_n ||v^(n) - 2 v^(n-1) + v^(n-2)||^2 (ours, not the paper's:
-            `energy.accel_residual`), normalised per unit area like lambda_t. 0 (the default)
-            leaves the energy the paper's.
+            `energy.accel_residual`), normalised per unit area like lambda_t. 0 (here and in
+            the paper preset) leaves the energy the paper's; the default preset sets 2048.
     """
 
     height: int
@@ -160,14 +161,17 @@ _PAPER = dict(
 # stiffer lines stop converging on some scenes in 400 CG iterations. The held-out set is reported
 # by bench/quality.py (bench/RESULTS.md section 1).
 _DEFAULT = dict(
-    face=32.0, smooth=1.0, edge=2.0, boundary=1024.0, line=11585.2, coherence=22.627,
-    temporal=181.02, scale=1e-3, region_softness=1.0, normalise=True, line_taper_inner=1.0,
-    line_taper_outer=4.25, preconditioner="mg", max_iters=800, accel=0.0,
+    face=96.0, smooth=1.0, edge=2.0, boundary=1024.0, line=23170.4, coherence=22.627,
+    temporal=90.51, accel=2048.0, scale=1e-3, region_softness=1.0, normalise=True,
+    line_taper_inner=1.0, line_taper_outer=4.25, preconditioner="mg", max_iters=800,
 )
-# The multigrid preconditioner holds the stiff line term that these weights make: on held-out
-# scenes at 640x480 it takes 66-81 CG iterations where H0 takes 319-404, 0.67-0.83x the time,
-# and at 1920x1080 it converges (116 iterations) where H0 stops unconverged at 400 with a
-# 172 px error left. max_iters 800 leaves room on harder scenes (bench/RESULTS.md section 2).
+# Tuned on the training scenes only (bench/tune.py grids, bench/results/tune.md). The
+# second-difference term (accel, ours) holds the wobble that the first-difference term held
+# before at a smaller cost to moving faces, so the face weight could rise from 32 to 96 and
+# the first-difference weight fall from 181 to 91. The multigrid preconditioner holds the stiff
+# line term: at the previous weights it took 66-81 CG iterations on held-out scenes at 640x480
+# where H0 took 319-404, and at 1920x1080 it converged where H0 stopped at 400 with a 172 px
+# error left. max_iters 800 leaves room on harder scenes (bench/RESULTS.md section 2).
 
 PRESETS = {"paper": _PAPER, "default": _DEFAULT}
 TOL_PX_640 = 5e-3  # the default preset's tol_px up to 640 px on the long side (`make_config`)

@@ -1,5 +1,4 @@
-"""Issue 10's quality thresholds on one small held-out scene, true inputs, full mode (the face
-error at what the tuned preset reaches: the issue's face target is missed, see below).
+"""Issue 10's quality thresholds on one small held-out scene, true inputs, full mode.
 
 Held-out scene 1 (112 deg; a head entering from the top with its box dropped now and then, a
 second one moving about inside the frame, a digital zoom out, a brick wall and 11 lines at all
@@ -37,10 +36,8 @@ def test_the_scene_is_what_it_says(result):
 def test_faces_are_corrected(result):
     _, sol, ev = result
     assert sol.converged
-    # issue 10's worst-scene target is 0.30 (mean over the set 0.25): the tuned preset misses it
-    # (0.39 on this scene; it keeps the far lines straight first, bench/RESULTS.md section 1), so
-    # this holds what it reaches, with a margin: at least 55 % of the correction
-    assert ev["face_error"] <= 0.45
+    # issue 10's worst-scene target (the mean over the set: 0.25); the preset reaches 0.24 here
+    assert ev["face_error"] <= 0.30
 
 
 def test_lines_stay_straight(result):
@@ -52,4 +49,4 @@ def test_lines_stay_straight(result):
 def test_no_wobble_and_the_border_holds(result):
     _, _, ev = result
     assert ev["wobble"] <= 0.08
-    assert ev["border"] <= 0.5  # soft border (lambda_b); 0 once the border is an exact constraint
+    assert ev["border"] <= 1e-3  # the exact border (Config.border = "exact"): 0 by construction

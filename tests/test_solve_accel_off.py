@@ -1,4 +1,4 @@
-"""With accel = 0 (the default, both presets) the second-difference term is absent: the block,
+"""With accel = 0 (the paper's preset; the default preset sets it) the second-difference term is absent: the block,
 the residuals and the meshes of every temporal mode are what they were before it existed."""
 
 import importlib.util
@@ -22,8 +22,8 @@ def _reference_module():
 
 
 def test_off_by_default_and_absent():
-    assert all(p.get("accel", 0.0) == 0.0 for p in PRESETS.values())
-    cfg = make_config("default", height=120, width=160, rows=4, cols=5)
+    assert PRESETS["paper"].get("accel", 0.0) == 0.0
+    cfg = make_config("default", height=120, width=160, rows=4, cols=5, accel=0.0)
     assert cfg.accel == 0.0
     fds = [frame_data(cfg, 70.0) for _ in range(3)]
     z = np.zeros((4, 5, 2))

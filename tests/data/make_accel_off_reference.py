@@ -25,8 +25,13 @@ def clip(cfg):
             for t in range(N)]
 
 
+# the default preset's weights when the reference was made (07621d0); the preset has moved since
+WEIGHTS = {"default": dict(face=32.0, line=11585.2, coherence=22.627, temporal=181.02, accel=0.0),
+           "paper": dict(accel=0.0)}
+
+
 def meshes(preset: str) -> dict:
-    cfg = make_config(preset, height=H, width=W, rows=7, cols=9)
+    cfg = make_config(preset, height=H, width=W, rows=7, cols=9, **WEIGHTS[preset])
     fds = clip(cfg)
     out = {"full": solve_meshes(cfg, fds, mode="full").meshes,
            "sequential": solve_meshes(cfg, fds, mode="sequential", lookahead=2).meshes,
