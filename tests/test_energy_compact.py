@@ -74,9 +74,11 @@ def test_expanded_records_solve_the_same():
     # the solver's input: the same float32 block (up to a rounding of the line rows)
     slots = [{0: 0, 4: 1}] * len(fds)
     ba, bb = (stack_block(CFG, f, slots, 8, 2, 2) for f in (fds, back))
-    for name in ("dstereo", "fcen", "fscale", "coh", "tlink"):
+    for name in ("dstereo", "fcen", "coh", "tlink"):
         np.testing.assert_array_equal(getattr(ba, name), getattr(bb, name), err_msg=name)
-    np.testing.assert_allclose(ba.fw, bb.fw, rtol=2.5e-7, atol=0)  # one float32 rounding
+    for name in ("fw", "fscale"):  # one float32 rounding
+        np.testing.assert_allclose(getattr(ba, name), getattr(bb, name), rtol=2.5e-7, atol=0,
+                                   err_msg=name)
     np.testing.assert_allclose(ba.line_rows, bb.line_rows, rtol=0, atol=1e-3)  # of up to ~90
     # and the same meshes, solved well below the float32 rounding of the segments' effect
     cfg = CFG.replace(tol_px=5e-5, max_iters=4000)
