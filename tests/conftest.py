@@ -8,6 +8,16 @@ import pytest
 
 from jaxwarp import make_config
 from jaxwarp.energy import frame_data, stack_block
+from jaxwarp.solve._cache import release_variants
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_variants():
+    """After each test module, free the compiled solves it made: every executable holds memory
+    mappings, and one process running the whole suite would pass the kernel's limit on them
+    (vm.max_map_count, 65530) and crash in LLVM."""
+    yield
+    release_variants()
 
 
 @pytest.fixture

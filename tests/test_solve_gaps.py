@@ -11,7 +11,9 @@ from jaxwarp.solve._gaps import _move_region
 
 # a tiny mesh: 160 x 120 px, 7 x 9 vertices (20 px cells)
 H, W, FOCAL = 120, 160, 70.0
-CFG = make_config("default", height=H, width=W, rows=7, cols=9, normalise=False)
+# not normalised (weights per vertex), and without the second-difference term, whose default
+# weight is per unit area: un-normalised on this 7 x 9 mesh it would tie every frame to the others
+CFG = make_config("default", height=H, width=W, rows=7, cols=9, normalise=False, accel=0.0)
 GRID = uniform_grid(H, W, 7, 9)
 
 

@@ -21,7 +21,7 @@ T, F = 3, 2
 # mix-up of the two would show
 # per-vertex weights (lambda_t is the link weight) and no line taper (every piece weighs lambda_l)
 CFG = make_config("default", height=H, width=W, rows=R, cols=C, smooth=0.75, edge=3.0,
-                  normalise=False, line_taper_inner=0.0, line_taper_outer=0.0)
+                  normalise=False, line_taper_inner=0.0, line_taper_outer=0.0, accel=0.0)
 
 
 @pytest.fixture

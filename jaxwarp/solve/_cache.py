@@ -29,7 +29,8 @@ import tempfile
 import threading
 from typing import Any, Callable
 
-__all__ = ["enable_compilation_cache", "cache_dir", "export_dir", "Exported", "variants", "ENV"]
+__all__ = ["enable_compilation_cache", "cache_dir", "export_dir", "Exported", "variants",
+           "release_variants", "ENV"]
 
 ENV = "JAXWARP_CACHE_DIR"
 _OFF = ("", "0", "off", "none", "false", "no")
@@ -84,6 +85,22 @@ def enable_compilation_cache() -> str | None:
 # --------------------------------------------------------------------------------------------
 
 _VARIANTS = [0]  # variants of the cached functions made in this process (traced or loaded)
+_INSTANCES: list = []  # every `Exported`
+
+
+def release_variants() -> None:
+    """Let go of every compiled variant this process holds (`Exported.release` on each, then
+    `jax.clear_caches()`), so that their executables' memory and mappings are freed; later
+    calls load them again from the caches on disk. A process that meets many shapes over its
+    life (the test suite) runs out of memory mappings otherwise."""
+    import gc
+
+    import jax
+
+    for e in _INSTANCES:
+        e.release()
+    jax.clear_caches()
+    gc.collect()
 
 
 def variants() -> int:
@@ -145,6 +162,12 @@ class Exported:
         self.name, self.fn, self.rebuild = name, fn, rebuild
         self._ready: dict[tuple, Callable] = {}
         self._lock = threading.Lock()
+        _INSTANCES.append(self)
+
+    def release(self) -> None:
+        """Forget the variants made ready in this process (the next call loads them again)."""
+        with self._lock:
+            self._ready.clear()
 
     def __call__(self, *args, **static):
         return self._variant(args, static)[0](*args)
