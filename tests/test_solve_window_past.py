@@ -22,8 +22,9 @@ def _clip():
 
 
 def test_the_past_is_the_emitted_meshes():
-    # frame n is the first frame of the minimiser over frames n .. n + K with frame n - 1 held
-    # at the mesh already emitted for it: whatever P is, the window solves no past frame again
+    # frame n is the first frame of the minimiser over frames n .. n + K with frames n - 1 and
+    # n - 2 held at the meshes already emitted for them (n - 2 for the default preset's
+    # second-difference term): whatever P is, the window solves no past frame again
     frames, K = _clip(), 2
     out = []
     s = MeshSolver(CFG, "window", past=4, lookahead=K)
@@ -35,8 +36,9 @@ def test_the_past_is_the_emitted_meshes():
     d = BlockDriver(CFG)
     for n in range(1, N):
         held = Held(out[n - 1].mesh - s.grid, out[n - 1].theta, slots[n - 1])
+        held2 = Held(out[n - 2].mesh - s.grid, out[n - 2].theta, slots[n - 2]) if n > 1 else None
         hi = min(N, n + K + 1)
-        ref = d.solve(frames[n:hi], slots[n:hi], T=K + 1, before=held)
+        ref = d.solve(frames[n:hi], slots[n:hi], T=K + 1, before=held, before2=held2)
         np.testing.assert_allclose(out[n].mesh - s.grid, ref.X[0], atol=2 * CFG.tol_px)
 
 
@@ -50,8 +52,8 @@ def test_a_longer_past_gives_no_more_wobble(K):
     assert moved > 0.3  # the walking face really moves the mesh
     for a, b in ((0, 1), (1, 3), (3, 6)):
         assert wobble[b] <= wobble[a] + 1e-6, wobble
-    # under the paper's first-difference energy only frame n - 1 of the past enters: the window
-    # is sequential K, whatever P
+    # only frames n - 1 and n - 2 of the past enter the energy (n - 2 through the second-difference
+    # term): the window is sequential K, whatever P
     seq = solve_meshes(CFG, frames, mode="sequential", lookahead=K).meshes
     for P, m in runs.items():
         np.testing.assert_allclose(m, seq, atol=1e-6)
