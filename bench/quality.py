@@ -32,6 +32,7 @@ import numpy as np
 import jaxwarp
 from jaxwarp import synthetic
 from jaxwarp.synthetic import held_out, training
+from jaxwarp.solve._cache import release_variants
 from jaxwarp.synthetic._suite import render_spec
 
 from . import tune_eval as E
@@ -152,6 +153,9 @@ def main():
             s, _, sec = run_set(scenes, "default", "full")
             cfg = E.config(scenes[0])
             iters = E.cg_iterations(cfg, E.frame_datas(cfg, scenes[0]))
+            # each size compiles its own solves: let them go, or one process passes the
+            # kernel's limit on memory mappings (65530) after a few sizes and LLVM fails
+            release_variants()
             base = base or s["face_error"]
             same = by_aspect.setdefault(round(w / h, 3), s["face_error"])
             out.append(f"| {w}x{h} | {cfg.cols}x{cfg.rows} | {s['face_error']:.3f} | "
