@@ -85,6 +85,11 @@ def enable_compilation_cache() -> str | None:
 # --------------------------------------------------------------------------------------------
 
 _VARIANTS = [0]  # variants of the cached functions made in this process (traced or loaded)
+# The most variants one `Exported` holds ready. Each compiled executable keeps about a thousand
+# memory mappings, and the kernel allows a process 65530: a batch worker that meets many frame
+# sizes would otherwise crash in LLVM after about 50 of them. An evicted variant reloads from
+# the cache on disk when it is met again (well under a second).
+MAX_READY = 12
 _INSTANCES: list = []  # every `Exported`
 
 
@@ -155,7 +160,8 @@ class Exported:
     `Exported(name, fn, rebuild)(*args, **static)` is `fn(*args, **static)`, where `fn` is a
     `jax.jit` function whose keyword arguments are static (hashable, with a stable `repr`);
     `rebuild(leaves)` turns the leaves of its output back into its result. The first call of a variant loads it from `export_dir()`, or traces and exports it
-    there; later calls reuse it. With the caches off it is `fn` itself.
+    there; later calls reuse it, up to `MAX_READY` variants (the oldest is let go first). With the
+    caches off it is `fn` itself.
     """
 
     def __init__(self, name: str, fn: Callable, rebuild: Callable[[tuple], Any]):
@@ -187,6 +193,8 @@ class Exported:
                 if got is None:
                     got = self._ready[key] = self._make(args, static, tree, sig)
                     _VARIANTS[0] += 1
+                    while len(self._ready) > MAX_READY:  # the oldest goes; it reloads from disk
+                        self._ready.pop(next(iter(self._ready)))
         return got
 
     # -- making a variant ready ------------------------------------------------------------
