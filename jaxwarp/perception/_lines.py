@@ -39,7 +39,8 @@ import cv2
 import numpy as np
 
 from ._frames import FlowFrame, as_rgb, lk_forward_backward
-from ._merge import _components, candidate_pairs, fit_lines, line_segments, merge_fragments, near_region, region_integral
+from ._merge import (candidate_pairs, connected_components, fit_lines, line_segments,
+                     merge_fragments, near_region, region_integral)
 
 __all__ = ["LineTracker", "split_outside"]
 
@@ -503,7 +504,7 @@ def _memory_classes(memory: np.ndarray) -> np.ndarray:
         b.append(k[1:][same])
     if n == 0:
         return np.zeros(0, np.int64)
-    labels = _components(n, np.concatenate(a), np.concatenate(b))
+    labels = connected_components(n, np.concatenate(a), np.concatenate(b))
     return np.where((memory >= 0).any(1), labels, -1).astype(np.int64)
 
 

@@ -59,7 +59,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["LineFit", "fit_lines", "merge_fragments", "line_segments", "touches", "near_region", "region_integral"]
+__all__ = ["LineFit", "fit_lines", "merge_fragments", "line_segments", "touches", "near_region",
+           "region_integral", "connected_components"]
 
 
 @dataclass(frozen=True)
@@ -139,7 +140,7 @@ def fit_lines(segments: np.ndarray, labels: np.ndarray | None = None) -> LineFit
     return LineFit(centre=c, direction=e, extent=np.stack([lo, hi], axis=1), length=tot)
 
 
-def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def connected_components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Connected components of n nodes joined by edges (a, b): labels 0..M-1, numbered by first node.
 
     Hook-and-compress: each pass hooks the larger root of every edge onto the smaller one, then
@@ -345,7 +346,7 @@ def _groups(seg, w, u, a, b, pr, max_angle, max_offset, hold) -> np.ndarray:
     components, each checked against its own fit and split where it bends, numbered by their
     first fragment."""
     n = len(seg)
-    labels = _components(n, a, b)
+    labels = connected_components(n, a, b)
     # check every group against its own fit; split the ones that bend
     fit = fit_lines(seg, labels)
     nrm = fit.normal[labels]
