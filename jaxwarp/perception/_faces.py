@@ -50,11 +50,12 @@ def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float) -> np.ndarr
 class FaceDetector:
     """CenterFace on one RGB frame, at a resolution chosen to find faces of ``min_face`` px.
 
-    The frame is scaled by ``s = min(net_face / min_face, 1)`` so that a face ``min_face`` pixels
-    across covers about ``net_face`` pixels at the network input (CenterFace finds faces down to
-    roughly 12-16 px, reliably from about 20 px), and the scaled image is padded to a multiple of
-    32. ``max_side`` bounds the longer side of the network input (a larger frame is scaled further,
-    so its smallest reliable face grows above ``min_face``).
+    The frame is scaled by ``s = min(net_face / min_face, max_scale)`` so that a face
+    ``min_face`` pixels across covers about ``net_face`` pixels at the network input (CenterFace
+    finds faces down to roughly 12-16 px, reliably from about 20 px), and the scaled image is
+    padded to a multiple of 32. ``max_scale`` > 1 lets a small frame be enlarged for its
+    smallest faces. ``max_side`` bounds the longer side of the network input (a larger frame is
+    scaled further, so its smallest reliable face grows above ``min_face``).
 
     ``detect`` returns (N, 5) float32 rows x0, y0, x1, y1, score in frame pixels, clipped to
     the frame, scores >= ``threshold``, after non-maximum suppression.
@@ -64,12 +65,13 @@ class FaceDetector:
     min_face: float = 30.0
     net_face: float = 20.0
     max_side: int = 1280
+    max_scale: float = 1.0
     nms_iou: float = 0.3
     model: str = "centerface.onnx"
 
     def input_scale(self, height: int, width: int) -> float:
         """The factor from frame pixels to network-input pixels."""
-        s = min(1.0, self.net_face / max(self.min_face, 1e-6))
+        s = min(self.max_scale, self.net_face / max(self.min_face, 1e-6))
         return min(s, self.max_side / max(height, width))
 
     def input_size(self, height: int, width: int) -> tuple[int, int]:

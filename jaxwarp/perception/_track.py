@@ -55,7 +55,7 @@ class FaceTracker:
     start a track when the next detection finds them again at the same place.
     """
 
-    detector: FaceDetector = field(default_factory=lambda: FaceDetector(threshold=0.35))
+    detector: FaceDetector = field(default_factory=lambda: FaceDetector(threshold=0.3, min_face=16, max_scale=1.25))
     detect_every: int = 8
     recheck_every: int = 3
     new_threshold: float = 0.5
@@ -90,10 +90,12 @@ class FaceTracker:
 
     # -- internals -----------------------------------------------------------------------------
     def _flow_points(self) -> np.ndarray:
-        """The points ``_update`` tracks from the previous frame: a grid in every box."""
-        if not self.tracks:
+        """The points ``_update`` tracks from the previous frame: a grid in every track's box,
+        then in every weak candidate's."""
+        boxes = [t.box for t in self.tracks] + list(self._candidates[:, :4])
+        if not boxes:
             return np.zeros((0, 2))
-        return np.concatenate([_grid_points(t.box, self.flow_grid, 0.7) for t in self.tracks])
+        return np.concatenate([_grid_points(b, self.flow_grid, 0.7) for b in boxes])
 
     def _update(self, rgb: np.ndarray, flow: FlowFrame, flowed: tuple | None = None) -> list[Face]:
         """One step; ``flowed`` is LK's (points, errors) for ``_flow_points()``, if already run."""
@@ -105,7 +107,7 @@ class FaceTracker:
             self._candidates = np.zeros((0, 5))
             self._last_detect = -(10**9)
         self._frame += 1
-        if self._prev is not None and self.tracks:
+        if self._prev is not None and (self.tracks or len(self._candidates)):
             self._propagate(self._prev, flow, flowed)
         self._prev = flow
         self.detected_last = self._need_detection()
@@ -143,32 +145,49 @@ class FaceTracker:
         return uncertain and since >= self.recheck_every
 
     def _propagate(self, prev: FlowFrame, cur: FlowFrame, flowed: tuple | None = None) -> None:
-        """Move every box with the median LK flow of a point grid (and the median scale change)."""
+        """Move every box with the median LK flow of a point grid (and the median scale change).
+
+        A weak candidate moves the same way (so the next detection finds it where the face has
+        gone); where its flow fails it stays."""
         n = self.flow_grid
         pts = self._flow_points()
         new, err = flowed if flowed is not None else lk_forward_backward(prev, cur, pts)
         height, width = cur.shape
         for k, t in enumerate(self.tracks):
             sl = slice(k * n * n, (k + 1) * n * n)
-            p0, p1, e = pts[sl], new[sl], err[sl]
-            inside = (p0[:, 0] >= 0) & (p0[:, 0] < width) & (p0[:, 1] >= 0) & (p0[:, 1] < height)
-            finite = np.isfinite(e)
-            limit = self.max_fb_error
-            if finite.any():  # adapt to the face's texture, within [1, 3] x max_fb_error
-                limit = float(np.clip(1.5 * np.median(e[finite]), self.max_fb_error, 3 * self.max_fb_error))
-            good = inside & finite & (e <= limit)
             old = t.box.copy()
-            if good.sum() >= max(4, (n * n) // 4):
-                d = np.median(p1[good] - p0[good], axis=0)
-                scale = self._median_scale(p0[good], p1[good])
-                cx, cy = (old[0] + old[2]) / 2 + d[0], (old[1] + old[3]) / 2 + d[1]
-                hw, hh = (old[2] - old[0]) * scale / 2, (old[3] - old[1]) * scale / 2
-                t.box = np.array([cx - hw, cy - hh, cx + hw, cy + hh])
+            box = self._flowed_box(old, pts[sl], new[sl], err[sl], width, height)
+            if box is not None:
+                t.box = box
                 t.velocity = 0.5 * t.velocity + 0.5 * (t.box - old)
                 t.flow_ok = True
             else:
                 t.box = old + t.velocity
                 t.flow_ok = False
+        base = len(self.tracks) * n * n
+        for k in range(len(self._candidates)):
+            sl = slice(base + k * n * n, base + (k + 1) * n * n)
+            box = self._flowed_box(self._candidates[k, :4], pts[sl], new[sl], err[sl], width, height)
+            if box is not None:
+                self._candidates[k, :4] = box
+
+    def _flowed_box(self, old, p0, p1, e, width: int, height: int) -> np.ndarray | None:
+        """The box moved by the median flow of its good grid points, or None where too few are
+        good (outside the frame, or over the forward-backward error limit)."""
+        n = self.flow_grid
+        inside = (p0[:, 0] >= 0) & (p0[:, 0] < width) & (p0[:, 1] >= 0) & (p0[:, 1] < height)
+        finite = np.isfinite(e)
+        limit = self.max_fb_error
+        if finite.any():  # adapt to the face's texture, within [1, 3] x max_fb_error
+            limit = float(np.clip(1.5 * np.median(e[finite]), self.max_fb_error, 3 * self.max_fb_error))
+        good = inside & finite & (e <= limit)
+        if good.sum() < max(4, (n * n) // 4):
+            return None
+        d = np.median(p1[good] - p0[good], axis=0)
+        scale = self._median_scale(p0[good], p1[good])
+        cx, cy = (old[0] + old[2]) / 2 + d[0], (old[1] + old[3]) / 2 + d[1]
+        hw, hh = (old[2] - old[0]) * scale / 2, (old[3] - old[1]) * scale / 2
+        return np.array([cx - hw, cy - hh, cx + hw, cy + hh])
 
     @staticmethod
     def _median_scale(p0: np.ndarray, p1: np.ndarray) -> float:
@@ -213,7 +232,7 @@ class FaceTracker:
         weak = []
         for di in free_d:
             box, score = dets[di, :4].astype(np.float64), float(dets[di, 4])
-            again = len(self._candidates) and box_iou(box[None], self._candidates[:, :4]).max() >= self.match_iou
+            again = self._seen_before(box)
             if score >= self.new_threshold or again:
                 # A weak face seen twice in a row is as sure as a strong one confirmed.
                 self.tracks.append(FaceTrack(self._next_id, box, score, self._frame, hits=2 if again else 1))
@@ -221,6 +240,19 @@ class FaceTracker:
             else:
                 weak.append(dets[di])
         self._candidates = np.array(weak, np.float64).reshape(-1, 5)
+
+    def _seen_before(self, box: np.ndarray) -> bool:
+        """Whether a weak detection of the last detection lies where ``box`` is: IoU >=
+        ``match_iou``, or centres within half a face (a face that moved since, as in
+        ``_associate``)."""
+        c = self._candidates
+        if not len(c):
+            return False
+        if box_iou(box[None], c[:, :4]).max() >= self.match_iou:
+            return True
+        size = np.maximum(c[:, 2] - c[:, 0], c[:, 3] - c[:, 1])
+        dist = np.linalg.norm((c[:, :2] + c[:, 2:4]) / 2 - (box[:2] + box[2:]) / 2, axis=1)
+        return bool((dist < 0.5 * np.maximum(size, 1.0)).any())
 
     def _prune(self, height: int, width: int) -> None:
         """Drop tracks that left the frame, went unseen too long, failed confirmation or duplicate."""
