@@ -200,6 +200,10 @@ class Progress(Observer):
 # --------------------------------------------------------------------------------------------
 
 
+BACKFILL = 24  # full mode's default back-fill, in frames
+BACKFILL_BYTES = 256 * 2**20  # ... and the most frame data it holds
+
+
 def _debug_mesh_size(height: int, width: int) -> tuple[int, int]:
     """The mesh a global projection reports its warp on: 32 cells across the long side."""
     h = max(height, width) / 32
@@ -236,6 +240,12 @@ class Corrector:
             `box_scale=face_expand`, so the face regions that lines keep out of follow the config).
         n_frames: the video's length when known: past and lookahead beyond it are clamped (with
             a warning), and full mode compiles its block shape while the frames are perceived.
+        backfill: the frames a new face track is followed back by optical flow, so that a head
+            that enters, or that the detector finds late, is corrected from its first frame
+            (`jaxwarp.perception.FaceBackfill`; frames whose faces are perceived). Perception
+            then runs that many frames ahead of the solve. None (default): 24 in full mode, at
+            most as many frames as fit in 256 MB, and 0 in the streaming modes, where it would
+            add to the latency.
         precompile: compile the solve for the first frame's shapes in the background while the
             next frames are perceived (`MeshSolver.precompile`).
         overrides: single `Config` fields (weights, rows, cols, ...).
@@ -248,7 +258,7 @@ class Corrector:
                  pannini_d: float = 1.0, zorin_barr_lambda: float = 0.5,
                  keep_frames: bool = True, observers: Iterable[Observer] = (),
                  perception=None, n_frames: int | None = None, precompile: bool = True,
-                 **overrides):
+                 backfill: int | None = None, **overrides):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         if method not in METHODS:
@@ -275,6 +285,11 @@ class Corrector:
         self.keep_frames = bool(keep_frames)
         self.n_frames = None if n_frames is None else int(n_frames)
         self.precompile = bool(precompile)
+        if backfill is not None and not (isinstance(backfill, (int, np.integer))
+                                         and not isinstance(backfill, bool) and backfill >= 0):
+            raise ValueError(f"backfill must be an integer >= 0 (frames) or None, got "
+                             f"{backfill!r}")
+        self.backfill = None if backfill is None else int(backfill)
         self.observers = list(observers)
         self._perception = perception
         self.reset()
@@ -314,6 +329,8 @@ class Corrector:
         self._fir = B.FIRMeshFilter(self.fir_taps) if self.fir_taps is not None else None
         self._pending: dict[int, FrameInfo] = {}
         self._prepared = 0  # frames through the perception stage
+        self._filler = None  # the face back-fill (`_intake`), made at the first frame it takes
+        self._taken = 0  # frames into `_intake`
         self._finished = False
         self._solver_mode = None if self.method in B.GLOBAL_METHODS else self.mode
         if self._perception is not None:
@@ -329,8 +346,21 @@ class Corrector:
         """
         if self._finished:
             raise RuntimeError("push() after finish(): call reset() to start a new video")
-        p = self._prepare(FrameInput(frame, focal, faces, mask, lines, meta))
-        return self._deliver(p, self._step(p))
+        out: list[Corrected] = []
+        for item in self._intake(FrameInput(frame, focal, faces, mask, lines, meta)):
+            p = self._prepare(item)
+            out += self._deliver(p, self._step(p))
+        return out
+
+    def release(self) -> list[Corrected]:
+        """Perceive the frames the face back-fill still holds (`backfill`) and hand them to the
+        solver; the frames that come out (full mode: none). `finish()` does this itself: call
+        it to stop pushing without solving (every pushed frame has then been perceived)."""
+        out: list[Corrected] = []
+        for item in self._intake_rest():
+            p = self._prepare(item)
+            out += self._deliver(p, self._step(p))
+        return out
 
     def finish(self, frames_again: Iterable | None = None) -> Iterator[Corrected]:
         """Yield the frames still held, in order (full mode: all of them, block by block).
@@ -342,6 +372,7 @@ class Corrector:
         """
         if self._finished:
             return
+        yield from self.release()
         self._finished = True
         self._finishing(frames_again)
         again = iter(frames_again) if frames_again is not None else None
@@ -380,7 +411,11 @@ class Corrector:
             limit_threads(threads)
         if not staged:
             for x in _timed(items, clock, "decode"):
-                p = self._prepare(x)
+                for item in self._intake(x):
+                    p = self._prepare(item)
+                    yield from self._deliver(p, self._step(p))
+            for item in self._intake_rest():
+                p = self._prepare(item)
                 yield from self._deliver(p, self._step(p))
             if self.stats.frames_in == 0:
                 raise ValueError("no frames to correct")
@@ -388,7 +423,7 @@ class Corrector:
                                    _timed(frames_again, clock, "frames again"))
             return
         decoded = ahead(items, depth=depth, name="jaxwarp-decode", clock=clock, stage="decode")
-        prepared = ahead(decoded, self._prepare, depth=depth, name="jaxwarp-perceive")
+        prepared = ahead(self._prepared_stream(decoded), depth=depth, name="jaxwarp-perceive")
         stepped = ahead(prepared, lambda p: (p, self._step(p)), depth=depth,
                         name="jaxwarp-solve")
         try:
@@ -416,6 +451,54 @@ class Corrector:
                     it.close()
 
     # -- the stages ----------------------------------------------------------------------------
+    def _intake(self, item: FrameInput) -> list[FrameInput]:
+        """The frames that go on to perception: with a face back-fill, the ones it releases,
+        their faces filled in (`backfill`); without, the frame itself."""
+        f = self._filler
+        if f is None:
+            if item.faces is not None or self.method in B.GLOBAL_METHODS:
+                return [item]
+            frame = check_frame(item.frame, self._taken)
+            horizon = self._backfill_horizon(frame.shape)
+            if horizon == 0:
+                return [item]
+            from .perception import FaceBackfill
+
+            f = self._filler = FaceBackfill(self._get_perception().face_tracker, horizon)
+            self._filler_size = frame.shape[:2]
+        index = self._taken
+        self._taken += 1
+        if item.faces is not None:
+            out = f.skip(item, item.faces)
+        else:
+            frame = check_frame(item.frame, index, self._filler_size)
+            out = f.push(frame, item)
+            self._clock.add("face detection", f.timings.get("detection", 0.0) / 1e3)
+            self._clock.add("face tracking", f.timings.get("tracking", 0.0) / 1e3)
+        return [it._replace(faces=faces) if it.faces is None else it for it, faces in out]
+
+    def _intake_rest(self) -> list[FrameInput]:
+        """The frames the back-fill still holds, at the end of the video."""
+        if self._filler is None:
+            return []
+        return [it._replace(faces=faces) if it.faces is None else it
+                for it, faces in self._filler.flush()]
+
+    def _backfill_horizon(self, shape) -> int:
+        if self.backfill is not None:
+            return self.backfill
+        if self._solver_mode != "full":
+            return 0
+        return int(min(BACKFILL, max(1, BACKFILL_BYTES // max(1, int(np.prod(shape))))))
+
+    def _prepared_stream(self, items: Iterable[FrameInput]) -> Iterator[_Prepared]:
+        """The perception stage of `run`: the frames through the back-fill, then prepared."""
+        for x in items:
+            for item in self._intake(x):
+                yield self._prepare(item)
+        for item in self._intake_rest():
+            yield self._prepare(item)
+
     def _prepare(self, item: FrameInput) -> _Prepared:
         """Perception and frame data: checks the frame, perceives what was not given and
         reduces it to the mesh (the stage that runs ahead of the solve)."""
@@ -546,11 +629,7 @@ class Corrector:
         """Faces, mask and lines of the frame: those given, the rest perceived."""
         if faces is not None and mask is not None and lines is not None:
             return faces, mask, lines
-        p = self._perception
-        if p is None:
-            from .perception import Perception  # the ONNX models: only when needed
-
-            p = self._perception = Perception(box_scale=self.cfg.face_expand)
+        p = self._get_perception()
         if faces is None and mask is None and lines is None:
             obs = p.process(frame)
             for k, v in p.timings.items():
@@ -560,14 +639,33 @@ class Corrector:
                     check_lines(obs.lines))
         from .perception import face_region
 
+        clock = self._clock
         if faces is None:
             faces = validate_boxes(p.face_tracker.update(frame), *self.size)
+            t = p.face_tracker.timings
+            clock.add("face detection", t.get("detection", 0.0) / 1e3)
+            clock.add("face tracking", t.get("tracking", 0.0) / 1e3)
         if mask is None:
+            t = time.perf_counter()
             mask = np.asarray(p.segmenter.update(frame, faces=faces), bool)
+            clock.add("segmentation", time.perf_counter() - t)
         if lines is None:
+            t = time.perf_counter()
             excl = face_region(faces, mask, p.box_scale)
             lines = check_lines(p.line_tracker.update(frame, exclude=excl))
+            clock.add("lines", time.perf_counter() - t)
         return faces, mask, lines
+
+    def _get_perception(self):
+        """The Perception, built at its first need (the ONNX models load only then)."""
+        if self._perception is None:
+            from .perception import Perception
+
+            cfg = self.cfg or self._config or make_config(self.preset, height=480, width=640,
+                                                           **self.overrides)
+            expand = cfg.face_expand
+            self._perception = Perception(box_scale=expand)
+        return self._perception
 
     def _out(self, emitted: list, again: Iterator | None = None) -> list[Corrected]:
         """Solver output -> FIR (shih-fir) -> blend and render."""

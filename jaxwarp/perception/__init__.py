@@ -5,10 +5,12 @@ flow in between; ``SubjectSegmenter`` runs MediaPipe's selfie segmentation (conv
 and stabilises it with the previous frame; ``LineTracker`` finds LSD segments outside the face
 regions, tracks their end points with forward-backward pyramidal LK and merges collinear
 fragments into long lines with stable ids (``merge_fragments``, ``line_segments``).
+``FaceBackfill`` follows each new face track back in time over frames held back (full mode).
 ``Perception`` runs the three on a stream, ``perceive`` on a whole clip. The ONNX models ship in
 ``jaxwarp/models``.
 """
 
+from ._backfill import FaceBackfill
 from ._faces import FaceDetector, box_iou, nms
 from ._frames import as_rgb
 from ._lines import LineTracker, split_outside
@@ -20,6 +22,7 @@ from ._track import FaceTrack, FaceTracker
 
 __all__ = [
     "FaceTracker",
+    "FaceBackfill",
     "SubjectSegmenter",
     "LineTracker",
     "LineFit",
