@@ -166,11 +166,11 @@ def _options() -> dict:
     return {k: v for k, v in vars(a).items() if k not in BATCH_KEYS}
 
 
-def _perceive(worker, clip: str, work: str, name: str, lo: int, a: int, b: int) -> dict:
+def _perceive(worker, clip: str, work: str, name: str, frames: tuple, keep: tuple) -> dict:
     from jaxwarp.batch import Task
 
     out = os.path.join(work, f"{name}.pkl")
-    r = worker.run(Task("perceive", name, clip, out, _options(), frames=(lo, b), keep=(a, b)))
+    r = worker.run(Task("perceive", name, clip, out, _options(), frames=frames, keep=keep))
     if r.status != "done":
         raise SystemExit(f"perceive {name}: {r.error}")
     with open(out, "rb") as fh:
@@ -227,7 +227,7 @@ def segments(args, work: str, env) -> list[str]:
     import warnings
 
     from jaxwarp.batch import Worker, join_records, plan_segments
-    from jaxwarp.batch._split import detection_period, split_warmup
+    from jaxwarp.batch._split import backfill_lead, detection_period, split_warmup
 
     def used(warm: int) -> int:
         """The warm-up the command uses for --split-warmup `warm` (raised to the window)."""
@@ -265,7 +265,7 @@ def segments(args, work: str, env) -> list[str]:
 
     # why: perception at the segment starts, and what each part of it does to the meshes
     worker = Worker("bench", "inline")
-    whole = _perceive(worker, clip, work, "whole", 0, 0, args.frames)
+    whole = _perceive(worker, clip, work, "whole", (0, args.frames), (0, args.frames))
     cfg, n = whole["cfg"], args.frames
     rec_w = whole["records"]
     faces_w = [whole["faces"][f] for f in range(n)]
@@ -280,8 +280,8 @@ def segments(args, work: str, env) -> list[str]:
               "+ split lines (px) | max diff, both split (px) |",
               "|---|---|---|---|---|---|---|---|"]
     for warm in args.warmups:
-        segs = plan_segments(n, args.split, used(warm), detection_period())
-        parts = [_perceive(worker, clip, work, f"w{warm}s{s.index}", s.perceive[0], *s.emit)
+        segs = plan_segments(n, args.split, used(warm), detection_period(), backfill_lead())
+        parts = [_perceive(worker, clip, work, f"w{warm}s{s.index}", s.perceive, s.emit)
                  for s in segs]
         rec_s, faces_s = join_records(parts)
         fw, fs = _canonical(faces_w), _canonical(faces_s)

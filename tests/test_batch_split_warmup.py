@@ -9,7 +9,7 @@ import pytest
 
 from batch_clips import SMALL, batch, face_clip, meshes, pool  # noqa: F401 (fixture)
 from jaxwarp.batch import plan_segments
-from jaxwarp.batch._split import detection_period, perception_window, split_warmup
+from jaxwarp.batch._split import backfill_lead, detection_period, perception_window, split_warmup
 
 N, SPLIT = 84, 54  # segments 0-53 and 54-83; the second perceives from frame 24
 
@@ -21,6 +21,11 @@ def test_the_warm_up_follows_the_perception_window():
         assert split_warmup(8) == w
     segs = plan_segments(N, SPLIT, w, detection_period())
     assert [s.perceive for s in segs] == [(0, 54), (24, 84)]
+    # full mode follows late face tracks back 24 frames: a segment perceives on as far
+    assert backfill_lead() == 24
+    segs = plan_segments(N, SPLIT, w, detection_period(), backfill_lead())
+    assert [s.perceive for s in segs] == [(0, 78), (24, 84)]
+    assert [s.emit for s in segs] == [(0, 54), (54, 84)]
 
 
 def test_split_perceived_after_a_real_warm_up_matches_one_worker(pool, tmp_path):  # noqa: F811

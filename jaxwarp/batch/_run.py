@@ -146,13 +146,13 @@ def _plan_job(job: Job, options: dict, cfg: BatchConfig, d, settings, digest) ->
     if cfg.split <= 0 or _split_note(opts):
         return plan
     from .. import video as V
-    from ._split import detection_period, plan_segments
+    from ._split import backfill_lead, detection_period, plan_segments
 
     try:
         n = V.probe(job.input).frame_count
     except V.VideoError:
         return plan  # the worker reports it
-    segs = plan_segments(n, cfg.split, cfg.warmup, detection_period())
+    segs = plan_segments(n, cfg.split, cfg.warmup, detection_period(), backfill_lead())
     if len(segs) == 1:
         return plan
     work = os.path.join(cfg.out_dir, WORK_DIR)
@@ -160,7 +160,7 @@ def _plan_job(job: Job, options: dict, cfg: BatchConfig, d, settings, digest) ->
     plan.work = os.path.join(work, job.key.replace("/", "__"))
     plan.segments = segs
     plan.stages = [[Task("perceive", job.key, job.input, f"{plan.work}.{s.index:04d}.pkl", opts,
-                         frames=(s.perceive[0], s.emit[1]), keep=s.emit, segment=s.index)
+                         frames=s.perceive, keep=s.emit, segment=s.index)
                     for s in segs]]
     return plan
 

@@ -8,8 +8,11 @@ Three stages, so that the mesh solve is the one a single worker makes:
    to the segment before; at least the perception's window, `perception_window`, and rounded
    back to a multiple of `detection_period`, so that its detectors run on the frames a single
    worker runs them on), perceives every frame through
-   its `jaxwarp.Corrector`, and keeps the compact record (`jaxwarp.energy.CompactFrame`, a few kB) of each frame it owns and the face
-   boxes of every frame it perceived. Perception is causal, so nothing after b_k is needed.
+   its `jaxwarp.Corrector`, and keeps the compact record (`jaxwarp.energy.CompactFrame`, a few
+   kB) of each frame it owns and the face boxes of every frame it perceived. It perceives on to
+   b_k + L (`backfill_lead`): full mode follows a face track found late back over the frames
+   before it (`jaxwarp.perception.FaceBackfill`), so the faces of frame t depend on frames up to
+   t + L; perception is causal otherwise.
 2. **Solve**, once: the records are joined (`join_records`: the face track ids of each segment
    are matched to the segment before in the warm-up frames they share, by box overlap, so that
    the coherence term links a face across the seam) and solved as one video by
@@ -40,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["Segment", "plan_segments", "detection_period", "perception_window", "split_warmup",
+           "backfill_lead",
            "match_tracks", "relabel", "join_records", "MATCH_IOU"]
 
 Face = tuple  # (track_id, x0, y0, x1, y1)
@@ -48,8 +52,8 @@ MATCH_IOU = 0.5  # the least mean box overlap of two tracks that are one face
 
 @dataclass(frozen=True)
 class Segment:
-    """Segment `index`: frames [perceive[0], emit[1]) are perceived, [emit) are its own (their
-    records are kept, and it renders them)."""
+    """Segment `index`: frames [perceive) are perceived, [emit) are its own (their records are
+    kept, and it renders them)."""
 
     index: int
     perceive: tuple[int, int]
@@ -82,6 +86,14 @@ def perception_window() -> int:
     return int(LineTracker().window)
 
 
+def backfill_lead() -> int:
+    """The frames after a frame that its faces depend on: the most a full-mode Corrector holds
+    back to follow face tracks back (`jaxwarp.pipeline.BACKFILL`)."""
+    from ..pipeline import BACKFILL
+
+    return int(BACKFILL)
+
+
 def split_warmup(warmup: int | None) -> int:
     """The warm-up a split uses: `perception_window()` by default (None), and a shorter one
     raised to it with a warning (a segment would otherwise start with other lines than one
@@ -101,12 +113,16 @@ def split_warmup(warmup: int | None) -> int:
     return warmup
 
 
-def plan_segments(n: int, length: int, warmup: int, phase: int = 1) -> list[Segment]:
+def plan_segments(n: int, length: int, warmup: int, phase: int = 1,
+                  lead: int = 0) -> list[Segment]:
     """Split n frames into segments of `length` frames, each perceived from at least `warmup`
     frames before its first, the start rounded down to a multiple of `phase` (see
-    `detection_period`). A video not longer than 1.5 segments is one segment; a last piece
-    shorter than half a segment joins the one before."""
-    n, length, warmup, phase = int(n), int(length), int(warmup), int(phase)
+    `detection_period`), to `lead` frames after its last (see `backfill_lead`). A video not
+    longer than 1.5 segments is one segment; a last piece shorter than half a segment joins the
+    one before."""
+    n, length, warmup, phase, lead = int(n), int(length), int(warmup), int(phase), int(lead)
+    if lead < 0:
+        raise ValueError(f"lead must be >= 0, got {lead}")
     if length <= 0:
         raise ValueError(f"segment length must be > 0, got {length}")
     if warmup < 0:
@@ -119,7 +135,7 @@ def plan_segments(n: int, length: int, warmup: int, phase: int = 1) -> list[Segm
     if n - starts[-1] < length // 2:
         starts.pop()
     ends = starts[1:] + [n]
-    return [Segment(k, (max(0, (a - warmup) // phase * phase), b), (a, b))
+    return [Segment(k, (max(0, (a - warmup) // phase * phase), min(n, b + lead)), (a, b))
             for k, (a, b) in enumerate(zip(starts, ends))]
 
 

@@ -93,6 +93,7 @@ def perceive(worker: Worker, task: Task, progress: Progress) -> VideoResult:
     c = worker.corrector(args, None, [rec, Checkpoints()], purpose="perceive")
     for i, img, _ in _frames(src, lo, hi, "perceiving"):
         c.push(und(img) if und is not None else img, focal_at(i))
+    c.release()  # the frames the face back-fill holds, perceived
     c.reset()  # the Corrector's own copy of the records goes
     _save(task.output, {"cfg": rec.cfg, "emit": task.keep, "records": rec.records,
                         "faces": rec.faces})
