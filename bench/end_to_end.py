@@ -5,6 +5,7 @@ far-line bend p95 <= 0.2 px).
 
     python -m bench.end_to_end                 # held-out scenes 0-7, 640x480, 48 frames
     python -m bench.end_to_end --scenes 2 --frames 24
+    python -m bench.end_to_end --set training   # the set to tune perception on
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import time
 import numpy as np
 
 import jaxwarp
-from jaxwarp.synthetic import held_out
+from jaxwarp.synthetic import held_out, training
 
 from . import tune_eval as E
 from ._common import git_commit
@@ -24,20 +25,27 @@ from ._common import git_commit
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--scenes", type=int, default=held_out.COUNT)
+    ap.add_argument("--set", choices=("held-out", "training"), default="held-out",
+                    help="the scene set (tune the perception on training, report held-out)")
+    ap.add_argument("--scenes", type=int, default=None, help="the first N scenes (all)")
     ap.add_argument("--frames", type=int, default=48)
     ap.add_argument("--mode", default="full")
-    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
-                                                  "end_to_end.md"))
+    ap.add_argument("--out", default=None, help="(bench/results/end_to_end.md, or "
+                    "end_to_end_training.md for the training set)")
     args = ap.parse_args()
-    out = [f"# bench/end_to_end.py --scenes {args.scenes} --frames {args.frames} --mode "
+    suite = held_out if args.set == "held-out" else training
+    scenes = suite.COUNT if args.scenes is None else args.scenes
+    if args.out is None:
+        name = "end_to_end.md" if args.set == "held-out" else "end_to_end_training.md"
+        args.out = os.path.join(os.path.dirname(__file__), "results", name)
+    out = [f"# bench/end_to_end.py --set {args.set} --scenes {scenes} --frames {args.frames} --mode "
            f"{args.mode}", "", f"commit {git_commit()}; load {os.getloadavg()[0]:.1f} at the start; "
-           f"held-out scenes, 640x480, default preset.", "",
+           f"{args.set} scenes, 640x480, default preset.", "",
            "| scene | input | face error | far-line bend p95 px | beside-face bend p95 px | "
            "wobble p99 px | border px | wall s |", "|---|---|---|---|---|---|---|---|"]
     given, auto = [], []
-    for i in range(args.scenes):
-        sc = held_out.scene(i, 640, 480, args.frames)
+    for i in range(scenes):
+        sc = suite.scene(i, 640, 480, args.frames)
         for name, kw, bucket in (("true", dict(faces=sc.faces, masks=sc.masks, lines=sc.lines),
                                   given), ("detected", {}, auto)):
             t0 = time.perf_counter()
