@@ -37,9 +37,10 @@ def test_off_by_default_and_absent():
 
 @pytest.mark.parametrize("preset", ["default", "paper"])
 def test_meshes_are_those_from_before_the_term(preset):
-    # bit for bit when the reference was made (same machine and versions); a few 1e-7 px of
-    # float32 rounding elsewhere
+    # bit for bit when the reference was made (same machine and versions). Another jax/XLA
+    # rounds the float32 iterative solve differently: up to 6e-5 px with jax 0.10.2 on the
+    # stiff default weights, 5e-7 px on the paper's; the solve's own tolerance is 5e-3 px.
     ref = np.load(DATA / "accel_off_meshes.npz")
     got = _reference_module().meshes(preset)
     for key, meshes in got.items():
-        np.testing.assert_allclose(meshes, ref[key], rtol=0, atol=1e-5, err_msg=key)
+        np.testing.assert_allclose(meshes, ref[key], rtol=0, atol=2e-4, err_msg=key)
