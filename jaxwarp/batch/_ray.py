@@ -138,9 +138,19 @@ class RayPool:
             ncpu = workers or len(os.sched_getaffinity(0))
             path = os.pathsep.join(p for p in (here, os.environ.get("PYTHONPATH")) if p)
             kw = dict(num_cpus=ncpu, include_dashboard=False, log_to_driver=False,
-                      configure_logging=False,
-                      runtime_env={"env_vars": {"PYTHONPATH": path}})
-            _init(ray, kw, "a local instance", None)
+                      configure_logging=False)
+            # The instance's processes inherit the environment they start in, so its workers
+            # import this jaxwarp. (A runtime_env with the same variable makes every actor wait
+            # for Ray's runtime-env agent: about 0.8 s more per start here.)
+            before = os.environ.get("PYTHONPATH")
+            os.environ["PYTHONPATH"] = path
+            try:
+                _init(ray, kw, "a local instance", None)
+            finally:
+                if before is None:
+                    os.environ.pop("PYTHONPATH", None)
+                else:
+                    os.environ["PYTHONPATH"] = before
         else:
             check_address(address)
             _init(ray, dict(address=address, log_to_driver=False, configure_logging=False),
