@@ -43,7 +43,7 @@ import sys
 import tempfile
 import time
 
-from bench._common import ROOT, git_commit
+from bench._common import ROOT, cpu_model, git_commit
 
 RESULTS = os.path.join(ROOT, "bench", "results")
 FOV = 105.0
@@ -403,7 +403,7 @@ def main(argv=None) -> int:
     want = set(args.only or ["reference", "solve_render", "end_to_end", "cli", "scaling",
                              "recompiles"])
     res = dict(quick=args.quick, commit=git_commit(), load_start=_load(),
-               machine=f"{platform.machine()}, {os.cpu_count()} cores",
+               machine=f"{platform.machine()}, {cpu_model()}, {os.cpu_count()} cores",
                backend=jax.default_backend(), reference=dict(lsmr_ms=float("nan"), n=0,
                                                              ours_paper_ms=float("nan"),
                                                              problem="not run"),
