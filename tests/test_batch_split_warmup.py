@@ -41,3 +41,9 @@ def test_split_perceived_after_a_real_warm_up_matches_one_worker(pool, tmp_path)
     # the target is 0.05 px; the lines are the same, so the meshes are too (a tracker that
     # never forgot gave 0.048 px on this clip, with the same plan)
     assert np.abs(joined - ref).max() <= 1e-4
+
+
+def test_a_longer_backfill_perceives_further_past_the_segment():
+    assert backfill_lead(40) == 40 and backfill_lead(0) == 0
+    segs = plan_segments(N, SPLIT, perception_window(), detection_period(), backfill_lead(0))
+    assert [s.perceive for s in segs] == [(0, 54), (24, 84)]

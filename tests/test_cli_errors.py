@@ -97,6 +97,7 @@ def test_output_equal_to_input(clip, capsys):
     (["--focal-px", "-3"], ["positive"]),
     (["--fov", "100", "--stride", "2"], ["--stride", "--mode full"]),
     (["--fov", "100", "--mode", "sequential", "--lookahead", "1", "--stride", "3"], ["--stride"]),
+    (["--fov", "100", "--backfill", "-2"], ["--backfill", ">= 0"]),
 ])
 def test_bad_options(clip, tmp_path, capsys, argv, words):
     code, err = _run(capsys, ["correct", clip, str(tmp_path / "o.mp4"), "--method", "mercator"]

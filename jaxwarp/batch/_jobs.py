@@ -30,7 +30,7 @@ SETTINGS = ("method", "mode", "past", "lookahead", "stride", "preset", "set", "s
             "pannini_d", "zorin_barr_lambda", "fir_taps", "undistort", "fisheye",
             "undistort_balance", "fov", "focal_px", "focal_35mm", "focal_file",
             "focal_file_unit", "sensor_width_mm", "side_by_side", "codec", "crf", "x264_preset",
-            "no_audio")
+            "no_audio", "backfill")
 # Per-file columns of a CSV manifest besides `input` and `output`.
 CSV_COLUMNS = ("fov", "focal_px", "focal_35mm", "mode")
 _MODES = ("full", "window", "sequential", "per_frame")

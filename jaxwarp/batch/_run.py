@@ -152,7 +152,8 @@ def _plan_job(job: Job, options: dict, cfg: BatchConfig, d, settings, digest) ->
         n = V.probe(job.input).frame_count
     except V.VideoError:
         return plan  # the worker reports it
-    segs = plan_segments(n, cfg.split, cfg.warmup, detection_period(), backfill_lead())
+    segs = plan_segments(n, cfg.split, cfg.warmup, detection_period(),
+                         backfill_lead(opts.get("backfill")))
     if len(segs) == 1:
         return plan
     work = os.path.join(cfg.out_dir, WORK_DIR)

@@ -86,12 +86,13 @@ def perception_window() -> int:
     return int(LineTracker().window)
 
 
-def backfill_lead() -> int:
+def backfill_lead(backfill: int | None = None) -> int:
     """The frames after a frame that its faces depend on: the most a full-mode Corrector holds
-    back to follow face tracks back (`jaxwarp.pipeline.BACKFILL`)."""
+    back to follow face tracks back (`backfill`, the `--backfill` given; None: the default,
+    `jaxwarp.pipeline.BACKFILL`)."""
     from ..pipeline import BACKFILL
 
-    return int(BACKFILL)
+    return int(BACKFILL if backfill is None else backfill)
 
 
 def split_warmup(warmup: int | None) -> int:

@@ -107,7 +107,7 @@ def task_args(task: Task, **changes) -> argparse.Namespace:
 
 # the settings that make one Corrector (make_corrector's arguments)
 _CORRECTOR_KEYS = ("preset", "mode", "past", "lookahead", "stride", "method", "strength",
-                   "fir_taps", "fit", "pannini_d", "zorin_barr_lambda", "set")
+                   "fir_taps", "fit", "pannini_d", "zorin_barr_lambda", "set", "backfill")
 
 
 def _frozen(v):

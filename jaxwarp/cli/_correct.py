@@ -46,6 +46,8 @@ def check_options(args) -> None:
         raise CLIError(f"--strength must be in [0, 1], got {args.strength:g}")
     if args.past < 0 or args.lookahead < 0:
         raise CLIError("--past and --lookahead must be >= 0")
+    if getattr(args, "backfill", None) is not None and args.backfill < 0:
+        raise CLIError(f"--backfill must be >= 0 frames, got {args.backfill}")
     if args.debug_every is not None and args.debug_every < 1:
         raise CLIError(f"--debug-every must be >= 1, got {args.debug_every}")
     try:
@@ -66,7 +68,7 @@ def make_corrector(args, *, mode: str | None = None, observers=(), keep_frames: 
             strength=args.strength, fir_taps=args.fir_taps, fit=args.fit,
             pannini_d=args.pannini_d, zorin_barr_lambda=args.zorin_barr_lambda,
             keep_frames=keep_frames, observers=observers, n_frames=n_frames,
-            **(args.set or {}))
+            backfill=getattr(args, "backfill", None), **(args.set or {}))
     except (TypeError, ValueError) as exc:
         raise CLIError(str(exc)) from exc
 

@@ -97,6 +97,11 @@ def add_correction_flags(c, *, batch: bool = False) -> None:
     m.add_argument("--stride", type=int, default=1,
                    help="window / sequential: frames emitted per solve (default 1); S is about "
                         "S times faster, frame n + j of a run sees lookahead - j frames ahead")
+    m.add_argument("--backfill", type=int, default=None, metavar="N",
+                   help="frames a face found late is followed back by optical flow, so a head "
+                        "that walks in is corrected from its first frame (default: 24 in full "
+                        "mode, at most 256 MB of frames; 0 in the streaming modes, where it "
+                        "adds N frames of latency; 0 turns it off)")
     _solver_options(m)
     m.add_argument("--strength", type=float, default=1.0, help=_STRENGTH_HELP)
     m.add_argument("--fit", choices=B.FITS, default="crop",
