@@ -89,7 +89,9 @@ class CorrectorStats:
     """The video so far: frames pushed and emitted, mesh solves, CG iterations (None where the
     solver does not report them), the largest estimated vertex error, whether every solve met
     its tolerance, the solves compiled for it, and the seconds spent in each stage (`seconds`:
-    "perception" and within it "face detection", "face tracking", "segmentation" and "lines";
+    "perception" and within it "face detection", "face tracking", "segmentation" and "lines"
+    (with full mode's face back-fill, face detection and tracking run before the perception
+    stage and are not part of its seconds);
     "frame data", "solve", "render"; and with `Corrector.run` "decode" and "frames again", the
     time its threads spent drawing the frames from the caller's iterables)."""
 
