@@ -261,12 +261,7 @@ class Corrector:
         if threads is not None:
             limit_threads(threads)
         if not staged:
-            for x in _timed(items, clock, "decode"):
-                for item in self._intake(x):
-                    p = self._prepare(item)
-                    yield from self._deliver(p, self._step(p))
-            for item in self._intake_rest():
-                p = self._prepare(item)
+            for p in self._prepared_stream(_timed(items, clock, "decode")):
                 yield from self._deliver(p, self._step(p))
             if self.stats.frames_in == 0:
                 raise ValueError("no frames to correct")
@@ -324,16 +319,17 @@ class Corrector:
         else:
             frame = check_frame(item.frame, index, self._filler_size)
             out = f.push(frame, item)
-            self._clock.add("face detection", f.timings.get("detection", 0.0) / 1e3)
-            self._clock.add("face tracking", f.timings.get("tracking", 0.0) / 1e3)
-        return [it._replace(faces=faces) if it.faces is None else it for it, faces in out]
+            self._add_face_times(f.timings)
+        return _filled(out)
 
     def _intake_rest(self) -> list[FrameInput]:
         """The frames the back-fill still holds, at the end of the video."""
-        if self._filler is None:
-            return []
-        return [it._replace(faces=faces) if it.faces is None else it
-                for it, faces in self._filler.flush()]
+        return [] if self._filler is None else _filled(self._filler.flush())
+
+    def _add_face_times(self, timings: dict[str, float]) -> None:
+        """A face tracker's milliseconds of its last frame, onto the stage clock."""
+        self._clock.add("face detection", timings.get("detection", 0.0) / 1e3)
+        self._clock.add("face tracking", timings.get("tracking", 0.0) / 1e3)
 
     def _backfill_horizon(self, shape) -> int:
         if self.backfill is not None:
@@ -493,9 +489,7 @@ class Corrector:
         clock = self._clock
         if faces is None:
             faces = validate_boxes(p.face_tracker.update(frame), *self.size)
-            t = p.face_tracker.timings
-            clock.add("face detection", t.get("detection", 0.0) / 1e3)
-            clock.add("face tracking", t.get("tracking", 0.0) / 1e3)
+            self._add_face_times(p.face_tracker.timings)
         if mask is None:
             t = time.perf_counter()
             mask = np.asarray(p.segmenter.update(frame, faces=faces), bool)
@@ -571,6 +565,12 @@ class Corrector:
                     f"jaxwarp: the mesh solve did not reach its tolerance (estimated vertex "
                     f"error {s.max_error_px:.3g} px); raise max_iters or check the input",
                     RuntimeWarning, stacklevel=3)
+
+
+def _filled(released) -> list[FrameInput]:
+    """The face back-fill's `(item, faces)` pairs as frames to perceive: the faces it found for
+    a frame whose faces were to be perceived; a frame given its faces as it came."""
+    return [it._replace(faces=faces) if it.faces is None else it for it, faces in released]
 
 
 def _timed(items: Iterable, clock: StageClock, stage: str) -> Iterator:
