@@ -20,6 +20,7 @@ border or the line handling change.
     python -m bench.tune --scenes 3 --frames 24 --rounds 1     # a quick look
     python -m bench.tune --params face,line --set temporal=128  # some fields, others fixed
     python -m bench.tune --grid face=48,64 --grid temporal=181,256 --rounds 0   # a grid only
+    python -m bench.tune --modes full,sequential ...   # score full and sequential K = 8 pooled
 
 With `--grid` the product of the listed values is scored first (the other fields at their
 start values), and the coordinate search, if `--rounds` > 0, starts from the grid's best.
@@ -40,7 +41,8 @@ from . import tune_eval as E
 from ._common import git_commit
 
 LIMITS = {"far_bend": 0.10, "beside_bend": 0.6, "wobble": 0.06}
-LOG_FIELDS = ("face", "line", "temporal", "coherence", "smooth", "edge", "scale", "accel")
+LOG_FIELDS = ("face", "line", "temporal", "coherence", "smooth", "edge", "scale", "accel",
+              "anchor")
 LINEAR_STEP = 0.5  # the taper's radii
 
 
@@ -54,12 +56,20 @@ def objective(summary: dict) -> float:
     return summary["face_error"] + sum(4.0 * max(0.0, r - 1.0) + 0.02 * r for r in rel)
 
 
+MODES = ["full"]  # the modes each trial solves in (--modes); their scenes are pooled
+
+
 def evaluate(scenes, overrides: dict, log=print) -> dict:
-    results = [E.run(sc, **overrides) for sc in scenes]
-    for sc, r in zip(scenes, results):
-        if not r["converged"]:
-            log(f"  {sc.name}: the solve did not converge (estimated error {r['error_px']:.3g} "
-                f"px; face error {r['face_error']:.3f})")
+    results = []
+    for mode in MODES:
+        got = [E.run(sc, mode=mode, **overrides) for sc in scenes]
+        for sc, r in zip(scenes, got):
+            if not r["converged"]:
+                log(f"  {sc.name} ({mode}): the solve did not converge (estimated error "
+                    f"{r['error_px']:.3g} px; face error {r['face_error']:.3f})")
+        if len(MODES) > 1:
+            log(f"  {mode}: {_fmt(E.pool(got))}")
+        results += got
     return dict(E.pool(results), converged=all(r["converged"] for r in results))
 
 
@@ -143,9 +153,12 @@ def main():
                     help="the score's limits, e.g. far_bend=0.125,wobble=0.06 (default: LIMITS)")
     ap.add_argument("--budget", type=float, default=math.inf,
                     help="stop the search after this many seconds (default: no limit)")
+    ap.add_argument("--modes", default="full",
+                    help="modes each trial solves in, pooled (e.g. full,sequential: sequential K = 8)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
                                                   "tune.md"))
     args = ap.parse_args()
+    MODES[:] = [m for m in args.modes.split(",") if m]
     params = [p for p in args.params.split(",") if p]
     for item in filter(None, args.limits.split(",")):
         k, _, v = item.partition("=")
@@ -167,7 +180,8 @@ def main():
     log(f"# bench/tune.py --scenes {args.scenes} --frames {args.frames} --rounds {args.rounds} "
         f"--params {args.params} --budget {args.budget:g}"
         + "".join(f" --grid {g}" for g in args.grid)
-        + (f" --limits {args.limits}" if args.limits else "") + "".join(f" --set {s}" for s in args.set))
+        + (f" --limits {args.limits}" if args.limits else "")
+        + (f" --modes {args.modes}" if args.modes != "full" else "") + "".join(f" --set {s}" for s in args.set))
     log(f"commit {git_commit()}, load {os.getloadavg()[0]:.1f}; training scenes 0-"
         f"{args.scenes - 1}, 640x480, limits {LIMITS}")
     scenes = [training.scene(i, 640, 480, args.frames, pixels=False) for i in range(args.scenes)]

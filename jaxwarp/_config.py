@@ -16,7 +16,7 @@ __all__ = ["Config", "make_config", "PRESETS"]
 
 
 _WEIGHTS = ("face", "smooth", "edge", "boundary", "line", "coherence", "temporal", "scale",
-            "accel")
+            "accel", "anchor")
 
 
 def _as_int(name: str, v) -> int:
@@ -61,6 +61,13 @@ class Config:
             lambda_a sum_n ||v^(n) - 2 v^(n-1) + v^(n-2)||^2 (ours, not the paper's:
             `energy.accel_residual`), normalised per unit area like lambda_t. 0 (here and in
             the paper preset) leaves the energy the paper's; the default preset sets 2048.
+        anchor: lambda_0 of the anchor term lambda_0 sum_i ||v_i - p_i||^2 (ours, not the
+            paper's: `energy.anchor_residual`), a weak pull of every vertex toward its input
+            position. The paper's terms leave a slow global shear of the mesh almost free (the
+            smoothness term's softest mode costs about 4 (pi / cells)^2 per vertex), so a block
+            of a few frames settles elsewhere on it than the whole clip's solve: sequential
+            mode drifted 10 px from full mode and then folded quads at the border. 0 (the paper
+            preset) leaves the energy the paper's.
     """
 
     height: int
@@ -85,6 +92,7 @@ class Config:
     border: str = "exact"
     preconditioner: str = "h0"
     accel: float = 0.0
+    anchor: float = 0.0
 
     def __post_init__(self):
         # every check names its field: a Config built by hand is checked like make_config's

@@ -28,6 +28,8 @@ BASE = dict(height=120, width=160, rows=7, cols=9, face=32.0, smooth=1.0, edge=2
     ("accel", -1.0, "weight accel must be finite and >= 0"),
     ("accel", math.inf, "weight accel must be a finite number"),
     ("accel", math.nan, "weight accel"),
+    ("anchor", -1.0, "weight anchor must be finite and >= 0"),
+    ("anchor", math.inf, "weight anchor must be a finite number"),
 ])
 def test_a_bad_field_is_named(field, value, match):
     with pytest.raises(ValueError, match=match):

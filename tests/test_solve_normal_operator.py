@@ -20,8 +20,10 @@ T, F = 3, 2
 # default weights (soft regions, lambda_b = 1024) with lambda_s, lambda_e changed so that a
 # mix-up of the two would show
 # per-vertex weights (lambda_t is the link weight) and no line taper (every piece weighs lambda_l)
+# and the anchor term on (lambda_0 = 0.3)
 CFG = make_config("default", height=H, width=W, rows=R, cols=C, smooth=0.75, edge=3.0,
-                  normalise=False, line_taper_inner=0.0, line_taper_outer=0.0, accel=0.0)
+                  normalise=False, line_taper_inner=0.0, line_taper_outer=0.0, accel=0.0,
+                  anchor=0.3)
 
 
 @pytest.fixture
@@ -145,7 +147,8 @@ def test_preconditioner_is_symmetric_positive_definite(x64, kind, border):
 
 @pytest.mark.parametrize("border", ["exact", "soft"])
 def test_preconditioner_inverts_h0_exactly(x64, border):
-    # no faces, no lines: J^T J is H0 (smoothness, bending, boundary, temporal with the prev link)
+    # no faces, no lines: J^T J is H0 (smoothness, bending, boundary, anchor, temporal with the
+    # prev link)
     # on X and the identity pin on theta, and the "h0" M is its exact inverse (on the free
     # unknowns with the exact border)
     cfg = CFG.replace(border=border, preconditioner="h0")

@@ -27,6 +27,7 @@ __all__ = [
     "smoothness_residual",
     "edge_bending_residual",
     "boundary_residual",
+    "anchor_residual",
     "temporal_residual",
     "accel_residual",
     "coherence_residual",
@@ -111,6 +112,18 @@ def boundary_residual(X, cfg: Config):
     return w * lr, w * tb
 
 
+def anchor_residual(X, cfg: Config):
+    """The anchor term (ours, `Config.anchor`): sqrt(lambda_0) (v_i - p_i) = sqrt(lambda_0) X_i
+    on every vertex, (T, R, C, 2).
+
+    The paper's terms leave a slow global shear of the mesh almost free, so that a block of a
+    few frames settles elsewhere on it than the whole clip's solve; this weak pull toward the
+    input positions stiffens that mode. 0 (the paper preset) leaves the paper's energy. On the
+    exact border's fixed unknowns it is a constant (they stay 0).
+    """
+    return math.sqrt(cfg.anchor) * X
+
+
 def temporal_residual(X, block: Block):
     """Eq. temporal_term: sqrt(lambda_t) (v_i^(n) - v_i^(n-1)), (T, R, C, 2).
 
@@ -179,6 +192,7 @@ def residuals(y, block: Block, cfg: Config):
         *smoothness_residual(X, cfg),
         *edge_bending_residual(X, cfg),
         *boundary_residual(X, cfg),
+        anchor_residual(X, cfg),
         temporal_residual(X, block),
         coherence_residual(theta, block),
         line_residual(X, block),

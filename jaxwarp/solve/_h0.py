@@ -1,6 +1,6 @@
 """The exact inverse of H0, the face-free, line-free part of the vertex block of J^T J.
 
-H0 is the smoothness, edge-bending, boundary and temporal terms. Per coordinate it is a Kronecker
+H0 is the smoothness, edge-bending, boundary, anchor and temporal terms. Per coordinate it is a Kronecker
 sum of a row operator, a column operator and a time operator, so in the spatial eigenbasis (two
 small dense eigendecompositions) it becomes one tridiagonal system in time per spatial mode.
 
@@ -80,6 +80,7 @@ def spatial_eigs(cfg: Config):
     lry, qry, fry = _eigh_fixed_ends(_path_laplacian(R, s) + b * ends(R), exact)
     free = np.stack([frx[:, None] * fcx[None, :], fry[:, None] * fcy[None, :]], axis=-1)
     mu = np.stack([lrx[:, None] + lcx[None, :], lry[:, None] + lcy[None, :]], axis=-1)
+    mu = mu + cfg.anchor  # the anchor term (`Config.anchor`) is the identity times lambda_0
     mu = np.where(free > 0, mu, 1.0)
     return np.stack([qrx, qry]), np.stack([qcx, qcy]), mu, free
 
