@@ -17,7 +17,8 @@ import numpy as np
 
 from jaxwarp import make_config, metrics
 from jaxwarp.energy import bucket, frame_data, rows_bucket, stack_block
-from jaxwarp.solve import FULL_BLOCK, identity_start, solve_block, solve_meshes, time_bucket, unfold
+from jaxwarp.solve import (FULL_BLOCK, identity_start, prevent_folds, solve_block, solve_meshes,
+                           time_bucket)
 from jaxwarp.energy._data import MAX_ROWS_PER_QUAD
 from jaxwarp.solve._driver import MIN_SLOTS
 from jaxwarp.solve._frames import FrameStore
@@ -60,7 +61,7 @@ def _fast_full(cfg, fds):
                         min(rows_bucket(frames), MAX_ROWS_PER_QUAD))
     sol = solve_block(block, identity_start(block), cfg.replace(**_FOLDED))
     grid = np.asarray(block.grid, np.float64)
-    X = np.stack([unfold(grid, x)[0] for x in np.asarray(sol.X, np.float64)[:n]])
+    X = np.stack([prevent_folds(grid, x)[0] for x in np.asarray(sol.X, np.float64)[:n]])
     return grid + X, bool(sol.ok), float(sol.error_px), int(sol.iterations)
 
 

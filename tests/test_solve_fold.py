@@ -1,4 +1,4 @@
-"""No folded quads: a correction that would fold the mesh is scaled toward the grid."""
+"""No folded quads: a correction that would fold the mesh is relaxed or scaled toward the grid."""
 
 import numpy as np
 import pytest
@@ -49,7 +49,7 @@ def test_no_quad_folds_at_165_degrees():
             J = corner_jacobians(mesh)
             assert J.min() >= FOLD_MARGIN * 0.999 * (400 / 16) ** 2  # every quad keeps its area
         assert np.all(res.strength < 1.0) and np.all(res.strength > 0.0)
-        assert np.abs(res.meshes - grid).max() > 1.0  # a correction is left, scaled down
+        assert np.abs(res.meshes - grid).max() > 1.0  # a correction is left
     s = MeshSolver(cfg, "sequential", lookahead=0)
     with pytest.warns(RuntimeWarning):
         e = s.push(fd)[0]

@@ -17,7 +17,7 @@ from ._core import (
     solve_block,
 )
 from ._driver import BlockDriver, BlockResult, Held, SlotAssigner, time_bucket
-from ._fold import FOLD_MARGIN, corner_jacobians, unfold
+from ._fold import FOLD_MARGIN, corner_jacobians, prevent_folds, relax, unfold
 from ._gaps import FaceRow, face_row, fill_frame
 from ._modes import SolveResult, collect, solve_meshes
 from ._normal import (

@@ -1,4 +1,5 @@
-"""No folded quads: a mesh whose correction would fold is blended toward the grid.
+"""No folded quads: a mesh whose correction would fold is relaxed where it folds, or blended
+toward the grid.
 
 A quad folds when one of its corners' Jacobians, the cross product of the two edges that meet
 there, turns non-positive: the warp then maps part of the frame twice and the render tears. An
@@ -6,15 +7,25 @@ extreme focal (a field of view of 150 degrees and more) makes the stereographic 
 fold. `unfold` keeps every corner's Jacobian at least `margin` times its value on the grid, by
 blending the displacement toward the grid with the largest t in [0, 1] that does: the grid never
 folds, so some t always does, and each corner's Jacobian is a quadratic in t, so t is exact.
+
+A fold is most often local: a few quads at the border where a head leaves or enters. Scaling the
+whole frame's correction for them makes every face in the frame jump (that was sequential mode's
+wobble: 3.8 px on one frame of a training scene). `relax` first smooths the displacement in
+small steps on the folding quads' vertices only, in a neighbourhood that grows while the fold
+stays, until every quad keeps the margin; `prevent_folds` does that and falls back on `unfold`
+for what is left (the mesh of an extreme focal).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["corner_jacobians", "unfold", "FOLD_MARGIN"]
+__all__ = ["corner_jacobians", "unfold", "relax", "prevent_folds", "FOLD_MARGIN"]
 
 FOLD_MARGIN = 0.05  # the smallest corner Jacobian kept, as a fraction of the grid's
+RELAX_STEP = 0.05  # relax: the step toward the neighbours' mean per iteration
+RELAX_ITERS = 200  # relax: the most iterations before `prevent_folds` scales the frame
+RELAX_GROW = 40  # relax: the neighbourhood grows by one vertex every this many iterations
 
 
 def _edges(V: np.ndarray):
@@ -72,3 +83,85 @@ def _first_root(a, b, c0):
         real = disc >= 0
         pos = lambda r: np.where(real & np.isfinite(r) & (r > 0), r, np.inf)  # noqa: E731
         return np.minimum(pos(r1), pos(r2))
+
+
+def _free(R: int, C: int) -> np.ndarray:
+    """(R, C, 2): the coordinates relax may move; not a border vertex's normal coordinate."""
+    f = np.ones((R, C, 2), bool)
+    f[:, 0, 0] = f[:, -1, 0] = False
+    f[0, :, 1] = f[-1, :, 1] = False
+    return f
+
+
+def _corners(q: np.ndarray) -> np.ndarray:
+    """(R-1, C-1) quads -> (R, C) vertices: the corners of the marked quads."""
+    v = np.zeros((q.shape[0] + 1, q.shape[1] + 1), bool)
+    v[:-1, :-1] |= q
+    v[1:, :-1] |= q
+    v[:-1, 1:] |= q
+    v[1:, 1:] |= q
+    return v
+
+
+def _dilate(v: np.ndarray, d: int) -> np.ndarray:
+    for _ in range(d):
+        w = v.copy()
+        w[1:] |= v[:-1]
+        w[:-1] |= v[1:]
+        w[:, 1:] |= v[:, :-1]
+        w[:, :-1] |= v[:, 1:]
+        v = w
+    return v
+
+
+def _neighbour_mean(X: np.ndarray) -> np.ndarray:
+    """The mean of each vertex's 4-neighbours (3 on the border, 2 at a corner)."""
+    s = np.zeros_like(X)
+    n = np.zeros(X.shape[:2] + (1,))
+    s[1:] += X[:-1]
+    n[1:] += 1
+    s[:-1] += X[1:]
+    n[:-1] += 1
+    s[:, 1:] += X[:, :-1]
+    n[:, 1:] += 1
+    s[:, :-1] += X[:, 1:]
+    n[:, :-1] += 1
+    return s / n
+
+
+def relax(grid: np.ndarray, X: np.ndarray, margin: float = FOLD_MARGIN,
+          iters: int = RELAX_ITERS) -> tuple[np.ndarray, int]:
+    """(X', k): X smoothed locally until every corner Jacobian of grid + X' is at least `margin`
+    times the grid's; k the iterations it took (0: X did not fold and is returned as it is), -1
+    if `iters` were not enough (X' is then the last iterate).
+
+    Each iteration moves the free coordinates (a border vertex keeps its normal coordinate) of
+    the folding quads' corners, and of their neighbours up to 1 + k // RELAX_GROW vertices away,
+    RELAX_STEP of the way toward the mean of their 4-neighbours: the smallest change that
+    undoes a local fold, and nothing moves away from it.
+    """
+    grid = np.asarray(grid, np.float64)
+    X = np.array(X, np.float64)
+    floor = margin * corner_jacobians(grid).min(axis=-1)
+    free = _free(*X.shape[:2])
+    for k in range(iters):
+        bad = corner_jacobians(grid + X).min(axis=-1) < floor
+        if not bad.any():
+            return X, k
+        near = _dilate(_corners(bad), 1 + k // RELAX_GROW)
+        X += RELAX_STEP * (_neighbour_mean(X) - X) * (near[..., None] & free)
+    ok = not (corner_jacobians(grid + X).min(axis=-1) < floor).any()
+    return X, iters if ok else -1
+
+
+def prevent_folds(grid: np.ndarray, X: np.ndarray, margin: float = FOLD_MARGIN):
+    """(X', strength): `relax`, then `unfold` for what relax left folded; strength =
+    1 - max |X' - X| / max |X| (1: X did not fold; t for a frame scaled by t)."""
+    X = np.asarray(X, np.float64)
+    Xr, k = relax(grid, X, margin)
+    if k == 0:
+        return X, 1.0
+    Xu, _ = unfold(grid, Xr, margin)
+    top = float(np.abs(X).max())
+    strength = 1.0 - float(np.abs(Xu - X).max()) / top if top > 0 else 1.0
+    return Xu, min(max(strength, 0.0), 1.0 - 1e-12)

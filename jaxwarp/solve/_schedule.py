@@ -25,7 +25,7 @@
   `FULL_OVERLAP` (its lookahead) and holding the frame before it as emitted; a window holds
   only its own meshes (a few tens of MB at 1080p), so memory does not grow with the clip.
 
-Every emitted mesh is checked for folds (`unfold`) and is the mesh held for the next block.
+Every emitted mesh is checked for folds (`prevent_folds`) and is the mesh held for the next block.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ from .._config import Config
 from ..energy import bucket
 from ._coarse import coarse_correction, coarse_step, nodes
 from ._driver import MIN_SLOTS, BlockDriver, BlockResult, Held, time_bucket
-from ._fold import unfold
+from ._fold import prevent_folds
 from ._frames import FrameStore
 
 __all__ = ["Emitted", "paper_similarity", "StreamSchedule", "FullSchedule", "FULL_BLOCK",
@@ -66,7 +66,9 @@ class Emitted(NamedTuple):
             Gauss-Seidel: with the last sweep's change added).
         iterations: the CG steps of the solve behind it.
         converged: whether that solve met its tolerance.
-        strength: 1, or the t < 1 the correction was scaled by so that no quad folds.
+        strength: 1, or below where the correction was changed so that no quad folds
+            (`prevent_folds`): 1 - the largest change / the largest displacement, which is t
+            for a frame scaled by t.
         slots: track_id -> face slot, for the faces in `similarity`.
         theta: (F, 4) the slots' similarities (a, b, t_x, t_y) about the face centres, as the
             solver holds them (what a block after this frame is tied to).
@@ -96,16 +98,17 @@ class _Base:
     grid: np.ndarray
     store: FrameStore
     driver: BlockDriver
-    folds: list = field(default_factory=list)  # (index, strength) of the frames scaled down
+    folds: list = field(default_factory=list)  # (index, strength) of the frames changed
 
     def _emit(self, m: int, X, theta, fd, slots, res: BlockResult, error_px=None):
-        X, t = unfold(self.grid, X)
+        X, t = prevent_folds(self.grid, X)
         if t < 1.0:
             self.folds.append((m, t))
             warnings.warn(
                 "jaxwarp: the correction would fold the mesh (is the focal length right? the "
-                "field of view is very wide): such frames are scaled toward the grid so that "
-                "every quad keeps a positive area (Emitted.strength, SolverStats.folds)",
+                "field of view is very wide): such frames are smoothed where they fold, or "
+                "scaled toward the grid, so that every quad keeps a positive area "
+                "(Emitted.strength, SolverStats.folds)",
                 RuntimeWarning, stacklevel=4)
         given = set(self.store.ids[m])  # the input's faces (not the gap-filled ones)
         sim = {tid: paper_similarity(theta[slots[tid]], fd.face_centre[k])

@@ -82,7 +82,7 @@ class SolverStats:
         max_error_px: the largest estimated vertex error of any emitted frame, px.
         converged: whether every solve met its tolerance.
         compiles: solve variants this solver compiled (or loaded from the compilation cache).
-        folds: frames whose correction was scaled down so as not to fold the mesh.
+        folds: frames whose correction was changed so as not to fold the mesh (`prevent_folds`).
         sweep_change, coarse_change: full mode on a long clip, per sweep (per coarse step) the
             largest vertex change it made, px.
     """
