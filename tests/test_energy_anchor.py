@@ -39,3 +39,16 @@ def test_off_in_the_paper_preset():
     assert cfg.anchor == 0.0
     X = jnp.ones((1, 2, 2, 2))
     assert float(jnp.abs(anchor_residual(X, cfg)).max()) == 0.0
+
+
+def test_per_unit_area_with_normalise():
+    # the default mesh at 640 x 480 has 10 px cells, the unit u: each vertex weighs lambda_0;
+    # a mesh twice as dense (5 px cells) weighs each vertex a quarter of it
+    from jaxwarp.energy import anchor_weight
+
+    cfg = make_config("default", height=480, width=640, anchor=0.2)
+    assert cfg.normalise and (cfg.rows, cfg.cols) == (49, 65)
+    assert anchor_weight(cfg) == 0.2
+    dense = cfg.replace(rows=97, cols=129)
+    assert abs(anchor_weight(dense) - 0.05) < 1e-12
+    assert anchor_weight(cfg.replace(normalise=False, rows=97, cols=129)) == 0.2

@@ -18,6 +18,7 @@ from ._lines import bilinear_weights, split_segments
 from ._weights import (
     LENGTH_CELLS,
     accel_weight,
+    anchor_weight,
     face_scale_weights,
     face_vertex_weights,
     length_unit,

@@ -20,6 +20,7 @@ import jax.numpy as jnp
 
 from .._config import Config
 from ._data import Block
+from ._weights import anchor_weight
 
 __all__ = [
     "face_residual",
@@ -114,14 +115,14 @@ def boundary_residual(X, cfg: Config):
 
 def anchor_residual(X, cfg: Config):
     """The anchor term (ours, `Config.anchor`): sqrt(lambda_0) (v_i - p_i) = sqrt(lambda_0) X_i
-    on every vertex, (T, R, C, 2).
+    on every vertex, (T, R, C, 2); lambda_0 per unit area with `normalise` (`anchor_weight`).
 
     The paper's terms leave a slow global shear of the mesh almost free, so that a block of a
     few frames settles elsewhere on it than the whole clip's solve; this weak pull toward the
     input positions stiffens that mode. 0 (the paper preset) leaves the paper's energy. On the
     exact border's fixed unknowns it is a constant (they stay 0).
     """
-    return math.sqrt(cfg.anchor) * X
+    return math.sqrt(anchor_weight(cfg)) * X
 
 
 def temporal_residual(X, block: Block):

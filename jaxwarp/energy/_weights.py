@@ -5,7 +5,7 @@ preset tuned at one of them holds at the others. The spatial smoothness and edge
 already do not: over a mesh of spacing h, sum_edges |X_i - X_j|^2 tends to the Dirichlet integral
 of the displacement, independent of h. The others are normalised to match:
 
-- face and temporal, per unit area: each vertex carries its cell's area h_x h_y / u^2, so each
+- face, temporal, second-difference and anchor, per unit area: each vertex carries its cell's area h_x h_y / u^2, so each
   term tends to an integral over the face region or the frame (as the paper's sums over vertices
   do on its own mesh);
 - face scale: (a_k - 1)^2 weighed as the displacement it moves the face region by,
@@ -31,7 +31,7 @@ from .._config import Config
 
 __all__ = ["LENGTH_CELLS", "length_unit", "piece_lengths", "region_moments", "line_taper",
            "line_piece_weights", "face_vertex_weights", "face_scale_weights", "temporal_weight",
-           "accel_weight"]
+           "accel_weight", "anchor_weight"]
 
 LENGTH_CELLS = 64
 
@@ -153,6 +153,12 @@ def face_scale_weights(fd, cfg: Config) -> np.ndarray:
 def temporal_weight(cfg: Config) -> float:
     """lambda_t per vertex: times the cell's area h_x h_y / u^2 with `normalise`."""
     return float(cfg.temporal) * (_area_factor(cfg) if cfg.normalise else 1.0)
+
+
+def anchor_weight(cfg: Config) -> float:
+    """lambda_0 per vertex (the anchor term, ours): times the cell's area h_x h_y / u^2 with
+    `normalise`, as `temporal_weight`."""
+    return float(cfg.anchor) * (_area_factor(cfg) if cfg.normalise else 1.0)
 
 
 def accel_weight(cfg: Config) -> float:

@@ -26,6 +26,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._config import Config
+from ..energy import anchor_weight
 
 __all__ = ["H0Solve", "make_h0_solve", "spatial_eigs"]
 
@@ -80,7 +81,7 @@ def spatial_eigs(cfg: Config):
     lry, qry, fry = _eigh_fixed_ends(_path_laplacian(R, s) + b * ends(R), exact)
     free = np.stack([frx[:, None] * fcx[None, :], fry[:, None] * fcy[None, :]], axis=-1)
     mu = np.stack([lrx[:, None] + lcx[None, :], lry[:, None] + lcy[None, :]], axis=-1)
-    mu = mu + cfg.anchor  # the anchor term (`Config.anchor`) is the identity times lambda_0
+    mu = mu + anchor_weight(cfg)  # the anchor term (`Config.anchor`): lambda_0 times the identity
     mu = np.where(free > 0, mu, 1.0)
     return np.stack([qrx, qry]), np.stack([qcx, qcy]), mu, free
 

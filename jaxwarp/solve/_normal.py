@@ -29,7 +29,7 @@ import numpy as np
 from jaxtyping import Array, Float, Int
 
 from .._config import Config
-from ..energy import Block
+from ..energy import Block, anchor_weight
 from ._h0 import make_h0_solve
 from ._multigrid import border_mask, make_multigrid
 
@@ -268,7 +268,7 @@ def stencil(block: Block, cfg: Config, rel: FaceGeometry) -> Stencil:
     deg_v[:-1] += 1
     deg_v[1:] += 1
     diag = (jnp.asarray(deg_h, dt)[..., None] * wh + jnp.asarray(deg_v, dt)[..., None] * wv
-            + _boundary_mask(cfg, dt) + cfg.anchor)  # (R, C, 2): the anchor term on every vertex
+            + _boundary_mask(cfg, dt) + anchor_weight(cfg))  # (R, C, 2): the anchor term on every vertex
     diag = diag[None] + rel.fw_sum[..., None]
     s00 = s00 + diag[..., None] * eye
     tr = lambda A: jnp.swapaxes(A, -1, -2)  # noqa: E731
