@@ -169,10 +169,20 @@ _PAPER = dict(
 # stiffer lines stop converging on some scenes in 400 CG iterations. The held-out set is reported
 # by bench/quality.py (bench/RESULTS.md section 1).
 _DEFAULT = dict(
-    face=96.0, smooth=1.0, edge=2.0, boundary=1024.0, line=23170.4, coherence=22.627,
-    temporal=90.51, accel=2048.0, scale=1e-3, region_softness=1.0, normalise=True,
+    face=128.0, smooth=1.0, edge=2.0, boundary=1024.0, line=23170.4, coherence=22.627,
+    temporal=90.51, accel=2048.0, anchor=0.05, scale=1e-3, region_softness=1.0, normalise=True,
     line_taper_inner=1.0, line_taper_outer=4.25, preconditioner="mg", max_iters=800,
 )
+# The anchor term (ours, `Config.anchor`) and the local relaxation of folds (`solve.relax`): the
+# paper's terms leave a slow global shear of the mesh nearly free, so sequential mode's short
+# blocks settled up to 10 px away from the whole clip's solve on training scene 2 and then folded
+# quads at the border (the frame scaled toward the grid: 2.39 px wobble p99 on that scene).
+# lambda_0 = 0.05 per unit area cut that difference to 3.8 px and the training set's
+# sequential wobble from 0.395 to 0.105 px; it costs face correction, which face 128 (from 96)
+# more than gives back: training, full / sequential K = 8, face error 0.249 / 0.267 -> 0.226 /
+# 0.240, wobble 0.059 / 0.395 -> 0.055 / 0.105 px, far-line bend 0.140 / 0.118 -> 0.142 / 0.128
+# px (`python -m bench.tune --frames 32 --rounds 0 --modes full,sequential --grid anchor=...
+# --grid face=...`, bench/results/tune_anchor.md; bench/RESULTS.md section 1).
 # Tuned on the training scenes only (bench/tune.py grids, bench/results/tune.md). The
 # second-difference term (accel, ours) holds the wobble that the first-difference term held
 # before at a smaller cost to moving faces, so the face weight could rise from 32 to 96 and

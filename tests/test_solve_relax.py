@@ -23,8 +23,8 @@ def test_a_mesh_that_does_not_fold_is_returned_as_it_is():
     assert corner_jacobians(G + X).min() > FOLD_MARGIN * 100
     out, k = relax(G, X)
     assert k == 0 and np.array_equal(out, X)
-    out, s = prevent_folds(G, X)
-    assert s == 1.0 and np.array_equal(out, X)
+    out, s, scaled = prevent_folds(G, X)
+    assert s == 1.0 and not scaled and np.array_equal(out, X)
 
 
 def test_a_local_fold_is_relaxed_where_it_is():
@@ -39,8 +39,9 @@ def test_a_local_fold_is_relaxed_where_it_is():
     # only the fold's neighbourhood moved: nothing 4 or more vertices away from (5, 5)
     r, c = np.nonzero(changed)
     assert np.max(np.maximum(np.abs(r - 5), np.abs(c - 5))) <= 3
-    out2, s = prevent_folds(G, X)
+    out2, s, scaled = prevent_folds(G, X)
     np.testing.assert_array_equal(out2, out)  # relax was enough: nothing scaled
+    assert not scaled
     # strength: 1 - the largest change over the largest displacement
     assert s == 1.0 - np.abs(out - X).max() / np.abs(X).max() and 0 < s < 1
 
@@ -52,8 +53,8 @@ def test_a_fold_at_the_border_keeps_the_border():
     X[4, 0, 1] += 8.0
     X[5, 0, 1] -= 7.0
     assert corner_jacobians(G + X).min() < FOLD_MARGIN * 100
-    out, s = prevent_folds(G, X)
-    assert corner_jacobians(G + out).min() >= FOLD_MARGIN * 100 * (1 - 1e-9)
+    out, s, scaled = prevent_folds(G, X)
+    assert corner_jacobians(G + out).min() >= FOLD_MARGIN * 100 * (1 - 1e-9) and not scaled
     np.testing.assert_array_equal(out[:, 0, 0], 0.0)  # the left column stays on the border
     np.testing.assert_array_equal(out[:, -1, 0], 0.0)
     np.testing.assert_array_equal(out[0, :, 1], 0.0)

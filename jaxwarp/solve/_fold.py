@@ -155,13 +155,14 @@ def relax(grid: np.ndarray, X: np.ndarray, margin: float = FOLD_MARGIN,
 
 
 def prevent_folds(grid: np.ndarray, X: np.ndarray, margin: float = FOLD_MARGIN):
-    """(X', strength): `relax`, then `unfold` for what relax left folded; strength =
-    1 - max |X' - X| / max |X| (1: X did not fold; t for a frame scaled by t)."""
+    """(X', strength, scaled): `relax`, then `unfold` for what relax left folded; strength =
+    1 - max |X' - X| / max |X| (1: X did not fold; t for a frame scaled by t), scaled whether
+    relax was not enough and the frame was scaled toward the grid."""
     X = np.asarray(X, np.float64)
     Xr, k = relax(grid, X, margin)
     if k == 0:
-        return X, 1.0
-    Xu, _ = unfold(grid, Xr, margin)
+        return X, 1.0, False
+    Xu, t = unfold(grid, Xr, margin)
     top = float(np.abs(X).max())
     strength = 1.0 - float(np.abs(Xu - X).max()) / top if top > 0 else 1.0
-    return Xu, min(max(strength, 0.0), 1.0 - 1e-12)
+    return Xu, min(max(strength, 0.0), 1.0 - 1e-12), t < 1.0

@@ -51,6 +51,7 @@ FULL_BLOCK = 128  # full mode: frames per block of a long clip (fits 2 GB at 108
 FULL_WINDOW = 2048  # full mode: the frames of one Gauss-Seidel window of a long clip
 FULL_OVERLAP = 512  # full mode: a window's frames after those it emits (lookahead)
 FULL_CYCLES = 4  # full mode: the most coarse-correction + sweep cycles per window
+WARN_STRENGTH = 0.9  # a fold prevented with a smaller strength than this warns (`_emit`)
 FULL_TOL = 0.02  # px: a window's cycles stop once a coarse step and a sweep change less
 
 
@@ -101,12 +102,13 @@ class _Base:
     folds: list = field(default_factory=list)  # (index, strength) of the frames changed
 
     def _emit(self, m: int, X, theta, fd, slots, res: BlockResult, error_px=None):
-        X, t = prevent_folds(self.grid, X)
-        if t < 1.0:
+        X, t, scaled = prevent_folds(self.grid, X)
+        if t < 1.0:  # smoothed where it folded (a head at the border), or scaled
             self.folds.append((m, t))
+        if scaled or t < WARN_STRENGTH:  # more than a local touch: tell the user
             warnings.warn(
                 "jaxwarp: the correction would fold the mesh (is the focal length right? the "
-                "field of view is very wide): such frames are smoothed where they fold, or "
+                "field of view is very wide): such frames are smoothed where they fold or "
                 "scaled toward the grid, so that every quad keeps a positive area "
                 "(Emitted.strength, SolverStats.folds)",
                 RuntimeWarning, stacklevel=4)
