@@ -88,7 +88,7 @@ def test_energy_scales_with_the_square_of_the_frame_size():
     # displacement too): every term's energy is 4x, as the smoothness's is
     out = []
     for s in (1, 2):
-        cfg = _cfg(13, 17, height=H * s, width=W * s, region_softness=1.0)
+        cfg = _cfg(13, 17, height=H * s, width=W * s, region_softness=1.0, anchor=0.3)
         g = uniform_grid(H * s, W * s, 13, 17)
         faces = [(0, 40.0 * s, 10.0 * s, 52.0 * s, 20.0 * s)]
         lines = np.array([[0.0, 20.0, 64.0, 38.0], [5.0, 47.0, 60.0, 1.0]]) * s
@@ -99,8 +99,9 @@ def test_energy_scales_with_the_square_of_the_frame_size():
         res = residuals((jnp.asarray(X, jnp.float32), jnp.asarray(theta, jnp.float32)), block, cfg)
         # face, smoothness (2), bending (2), temporal, lines; the scale, boundary and coherence
         # residuals are not normalised (the coherence and boundary weights are the solver's)
-        names = ["face", "smooth_h", "smooth_v", "edge_h", "edge_v", "temporal", "line"]
-        picks = [res[0], res[2], res[3], res[4], res[5], res[8], res[10]]
+        assert cfg.anchor > 0  # the anchor term (ours) is last, per unit area
+        names = ["face", "smooth_h", "smooth_v", "edge_h", "edge_v", "temporal", "line", "anchor"]
+        picks = [res[0], res[2], res[3], res[4], res[5], res[8], res[10], res[-1]]
         out.append({n: float(np.sum(np.asarray(r, np.float64) ** 2)) for n, r in zip(names, picks)})
     for name in out[0]:
         assert out[0][name] > 0, name

@@ -23,7 +23,7 @@ def _reference_module():
 
 def test_off_by_default_and_absent():
     assert PRESETS["paper"].get("accel", 0.0) == 0.0
-    cfg = make_config("default", height=120, width=160, rows=4, cols=5, accel=0.0)
+    cfg = make_config("default", height=120, width=160, rows=4, cols=5, accel=0.0, anchor=0.0)
     assert cfg.accel == 0.0
     fds = [frame_data(cfg, 70.0) for _ in range(3)]
     z = np.zeros((4, 5, 2))

@@ -184,18 +184,20 @@ def line_residual(X, block: Block):
 
 def residuals(y, block: Block, cfg: Config):
     """All terms of Eq. total_cost_video as a tuple of residual arrays; y = (X, theta). The
-    second-difference term (ours, `accel_residual`) is last, where the block has it."""
+    second-difference term (ours, `accel_residual`) follows, where the block has it, and the
+    anchor term (ours, `anchor_residual`) last, where `cfg.anchor` > 0."""
     X, theta = y
     accel = () if block.alink is None else (accel_residual(X, block),)
+    anchor = (anchor_residual(X, cfg),) if cfg.anchor > 0 else ()
     return (
         face_residual(X, theta, block),
         scale_residual(theta, block),
         *smoothness_residual(X, cfg),
         *edge_bending_residual(X, cfg),
         *boundary_residual(X, cfg),
-        anchor_residual(X, cfg),
         temporal_residual(X, block),
         coherence_residual(theta, block),
         line_residual(X, block),
         *accel,
+        *anchor,
     )

@@ -10,6 +10,7 @@ normal equations over them only (the fixed ones stay 0).
 
 The second-difference term (`Config.accel`, ours; `Block.alink`) has its rows where the block has
 it: frames -1 and -2 are the held meshes `prev_x` and `prev2_x`, moved to the right-hand side.
+The anchor term (`Config.anchor`, ours) is one row per vertex coordinate.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import math
 import numpy as np
 
 from .._config import Config
-from ..energy import Block
+from ..energy import Block, anchor_weight
 
 __all__ = ["assemble", "paper_parameters", "unflatten", "free_columns", "direct_solve"]
 
@@ -121,6 +122,7 @@ def assemble(block: Block, cfg: Config):
                         row([(tid(t, k, j), s), (tid(t - 1, k, j), -s)])
     ws, we, wb = math.sqrt(2 * cfg.smooth), math.sqrt(2 * cfg.edge), math.sqrt(cfg.boundary)
     exact = _exact(cfg)  # the exact border: no Eq. boundary_cost rows (see `free_columns`)
+    w0 = math.sqrt(anchor_weight(cfg))
     for t in range(T):
         for r in range(R):
             for c in range(C):
@@ -138,6 +140,9 @@ def assemble(block: Block, cfg: Config):
                     row([(vid(t, r, c, 0), wb)])
                 if r in (0, R - 1) and not exact:
                     row([(vid(t, r, c, 1), wb)])
+                if w0 > 0:  # the anchor term (ours): sqrt(lambda_0) X = 0
+                    for d in range(2):
+                        row([(vid(t, r, c, d), w0)])
                 # temporal
                 wt = g["tlink"][t]
                 if wt > 0:
