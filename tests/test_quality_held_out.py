@@ -36,7 +36,7 @@ def test_the_scene_is_what_it_says(result):
 def test_faces_are_corrected(result):
     _, sol, ev = result
     assert sol.converged
-    # issue 10's worst-scene target (the mean over the set: 0.25); the preset reaches 0.24 here
+    # issue 10's worst-scene target (the mean over the set: 0.25); the preset reaches 0.22 here
     assert ev["face_error"] <= 0.30
 
 
