@@ -30,8 +30,8 @@ from ._weights import (
 )
 from ._terms import (
     accel_residual,
-    boundary_residual,
     anchor_residual,
+    boundary_residual,
     coherence_residual,
     edge_bending_residual,
     face_residual,

@@ -5,9 +5,9 @@ preset tuned at one of them holds at the others. The spatial smoothness and edge
 already do not: over a mesh of spacing h, sum_edges |X_i - X_j|^2 tends to the Dirichlet integral
 of the displacement, independent of h. The others are normalised to match:
 
-- face, temporal, second-difference and anchor, per unit area: each vertex carries its cell's area h_x h_y / u^2, so each
-  term tends to an integral over the face region or the frame (as the paper's sums over vertices
-  do on its own mesh);
+- face, temporal, second-difference and anchor, per unit area: each vertex carries its cell's
+  area h_x h_y / u^2, so each term tends to an integral over the face region or the frame (as
+  the paper's sums over vertices do on its own mesh);
 - face scale: (a_k - 1)^2 weighed as the displacement it moves the face region by,
   sum_i m_ki (h_x h_y / u^2) |u_i - u_bar_k|^2;
 - lines, per unit of length: each piece's residual (the normal displacement across it, about

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._multigrid import border_mask
+
 __all__ = ["corner_jacobians", "unfold", "relax", "prevent_folds", "FOLD_MARGIN"]
 
 FOLD_MARGIN = 0.05  # the smallest corner Jacobian kept, as a fraction of the grid's
@@ -85,14 +87,6 @@ def _first_root(a, b, c0):
         return np.minimum(pos(r1), pos(r2))
 
 
-def _free(R: int, C: int) -> np.ndarray:
-    """(R, C, 2): the coordinates relax may move; not a border vertex's normal coordinate."""
-    f = np.ones((R, C, 2), bool)
-    f[:, 0, 0] = f[:, -1, 0] = False
-    f[0, :, 1] = f[-1, :, 1] = False
-    return f
-
-
 def _corners(q: np.ndarray) -> np.ndarray:
     """(R-1, C-1) quads -> (R, C) vertices: the corners of the marked quads."""
     v = np.zeros((q.shape[0] + 1, q.shape[1] + 1), bool)
@@ -137,13 +131,13 @@ def relax(grid: np.ndarray, X: np.ndarray, margin: float = FOLD_MARGIN,
 
     Each iteration moves the free coordinates (a border vertex keeps its normal coordinate) of
     the folding quads' corners, and of their neighbours up to 1 + k // RELAX_GROW vertices away,
-    RELAX_STEP of the way toward the mean of their 4-neighbours: the smallest change that
-    undoes a local fold, and nothing moves away from it.
+    RELAX_STEP of the way toward the mean of their 4-neighbours: small steps, so that the change
+    is about the least that undoes the fold, and nothing far from the fold moves.
     """
     grid = np.asarray(grid, np.float64)
     X = np.array(X, np.float64)
     floor = margin * corner_jacobians(grid).min(axis=-1)
-    free = _free(*X.shape[:2])
+    free = border_mask(*X.shape[:2], exact=True) > 0  # a border vertex keeps its normal coordinate
     for k in range(iters):
         bad = corner_jacobians(grid + X).min(axis=-1) < floor
         if not bad.any():

@@ -1,8 +1,9 @@
 """The exact inverse of H0, the face-free, line-free part of the vertex block of J^T J.
 
-H0 is the smoothness, edge-bending, boundary, anchor and temporal terms. Per coordinate it is a Kronecker
-sum of a row operator, a column operator and a time operator, so in the spatial eigenbasis (two
-small dense eigendecompositions) it becomes one tridiagonal system in time per spatial mode.
+H0 is the smoothness, edge-bending, boundary, anchor and temporal terms. Per coordinate it is a
+Kronecker sum of a row operator, a column operator and a time operator, so in the spatial
+eigenbasis (two small dense eigendecompositions) it becomes one tridiagonal system in time per
+spatial mode.
 
 With the exact border (`Config.border == "exact"`) the fixed unknowns (x of the left and right
 columns, y of the top and bottom rows) are eliminated: the column operator of x and the row

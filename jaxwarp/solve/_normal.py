@@ -1,10 +1,10 @@
 """The normal-equations operator J^T J of the energy as a fused stencil, and its preconditioner.
 
 `normal_mv` applies J^T J to (X, theta): its spatial part (smoothness, bending, boundary, anchor,
-lines and the face diagonal) is a 9-point stencil of 2 x 2 blocks (`Stencil`), built once per solve and
-applied with shifted-array arithmetic; the face term's coupling to the similarities works in small
-windows around each face region (`face_window`: a gather and a small scatter-add). That is what
-makes a matrix-free CG fast on a CPU. tests/test_solve_normal_operator.py proves it equal to J^T J
+lines and the face diagonal) is a 9-point stencil of 2 x 2 blocks (`Stencil`), built once per
+solve and applied with shifted-array arithmetic; the face term's coupling to the similarities
+works in small windows around each face region (`face_window`: a gather and a small
+scatter-add). That is what makes a matrix-free CG fast on a CPU. tests/test_solve_normal_operator.py proves it equal to J^T J
 taken from the residual functions by jax.linearize / jax.linear_transpose.
 
 The preconditioner (`Preconditioner`) is a block LDL^T factorisation of J^T J: the similarities
@@ -268,7 +268,7 @@ def stencil(block: Block, cfg: Config, rel: FaceGeometry) -> Stencil:
     deg_v[:-1] += 1
     deg_v[1:] += 1
     diag = (jnp.asarray(deg_h, dt)[..., None] * wh + jnp.asarray(deg_v, dt)[..., None] * wv
-            + _boundary_mask(cfg, dt) + anchor_weight(cfg))  # (R, C, 2): the anchor term on every vertex
+            + _boundary_mask(cfg, dt) + anchor_weight(cfg))  # (R, C, 2); the anchor: every vertex
     diag = diag[None] + rel.fw_sum[..., None]
     s00 = s00 + diag[..., None] * eye
     tr = lambda A: jnp.swapaxes(A, -1, -2)  # noqa: E731

@@ -51,8 +51,8 @@ FULL_BLOCK = 128  # full mode: frames per block of a long clip (fits 2 GB at 108
 FULL_WINDOW = 2048  # full mode: the frames of one Gauss-Seidel window of a long clip
 FULL_OVERLAP = 512  # full mode: a window's frames after those it emits (lookahead)
 FULL_CYCLES = 4  # full mode: the most coarse-correction + sweep cycles per window
-WARN_STRENGTH = 0.9  # a fold prevented with a smaller strength than this warns (`_emit`)
 FULL_TOL = 0.02  # px: a window's cycles stop once a coarse step and a sweep change less
+WARN_STRENGTH = 0.9  # a fold prevented with a smaller strength than this warns (`_emit`)
 
 
 class Emitted(NamedTuple):
