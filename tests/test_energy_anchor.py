@@ -4,7 +4,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxwarp import make_config
-from jaxwarp.energy import anchor_residual
+from jaxwarp.energy import anchor_residual, anchor_weight
 from jaxwarp.projection import uniform_grid
 
 # 2 x 2 vertices on 10 x 10; lambda_0 = 0.25, so sqrt(lambda_0) = 0.5
@@ -44,8 +44,6 @@ def test_off_in_the_paper_preset():
 def test_per_unit_area_with_normalise():
     # the default mesh at 640 x 480 has 10 px cells, the unit u: each vertex weighs lambda_0;
     # a mesh twice as dense (5 px cells) weighs each vertex a quarter of it
-    from jaxwarp.energy import anchor_weight
-
     cfg = make_config("default", height=480, width=640, anchor=0.2)
     assert cfg.normalise and (cfg.rows, cfg.cols) == (49, 65)
     assert anchor_weight(cfg) == 0.2
