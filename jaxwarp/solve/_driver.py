@@ -140,15 +140,19 @@ class BlockDriver:
     """Solves blocks of frames for one configuration: the one place every mode solves through.
 
     `temporal=False` drops the temporal and coherence terms, `lines=False` the line term
-    (per-frame mode: Shih et al. 2019 have neither). The sizes F, K and the face window only
+    (per-frame mode: Shih et al. 2019 have neither). The sizes F and the face window only
     grow, per driver, so that a stream compiles a few variants at its start and then none.
+    K, the line rows per quad, is always `MAX_ROWS_PER_QUAD` with lines: eight rows hold any
+    quad's line energy exactly (`stack_block`), the CG iterations never see K (the stencil
+    holds each quad's 8 x 8 Gram matrix), and one K means one variant fewer for every clip whose
+    busiest quad has fewer pieces (a variant loaded from the disk cache costs about 1 s).
     """
 
     def __init__(self, cfg: Config, *, temporal: bool = True, lines: bool = True):
         self.cfg = cfg
         self.temporal, self.lines = bool(temporal), bool(lines)
         self.F = MIN_SLOTS
-        self.K = 1
+        self.K = MAX_ROWS_PER_QUAD if self.lines else 1
         self._windows: dict[tuple, tuple[int, int]] = {}  # (T, F, K) -> largest face window
         self.solves = 0
         self.iterations = 0
