@@ -4,9 +4,11 @@ local worker; and, with
 `--segments`, how close a long video split across workers comes to one worker's meshes, and why.
 
 Throughput: each configuration is the real command (`python -m jaxwarp batch ...` in a
-subprocess, worker start-up included), after one untimed run that fills the persistent
-compilation cache, so every configuration starts its workers from a warm cache, as a user's
-second batch does (`jaxwarp correct` uses the same cache). Rounds are interleaved (correct, 1,
+subprocess, worker start-up included), after an untimed run of every clip that fills the
+persistent compilation cache (once per way of running the workers: a pinned worker compiles for
+its own core count), so every configuration starts its workers from a warm cache, as a user's
+second batch does (`jaxwarp correct` uses the same cache). The CPU column is the whole machine's
+busy time during the run (/proc/stat), so Ray's own processes count too. Rounds are interleaved (correct, 1,
 2, Ray, correct, 1, ...) so that a change in the
 machine's load hits all of them; the table gives the median per configuration and `uptime`'s
 load around the runs.
@@ -33,7 +35,6 @@ import dataclasses
 import json
 import os
 import pickle
-import resource
 import shutil
 import statistics
 import subprocess
@@ -72,20 +73,33 @@ def make_clips(folder: str, n: int, frames: int, width: int, height: int) -> lis
     return paths
 
 
-def _cpu() -> float:
-    r = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return r.ru_utime + r.ru_stime
+def machine_cpu() -> float:
+    """CPU seconds the whole machine has spent busy (all processes: Ray's own included), from
+    /proc/stat; NaN where there is none."""
+    try:
+        with open("/proc/stat") as fh:
+            f = [int(v) for v in fh.readline().split()[1:]]
+    except OSError:
+        return float("nan")
+    busy = sum(f) - f[3] - (f[4] if len(f) > 4 else 0)  # all but idle and iowait
+    return busy / os.sysconf("SC_CLK_TCK")
 
 
-def batch(inputs, out: str, extra: list[str], env) -> tuple[float, dict, float]:
-    """Run `jaxwarp batch` in a subprocess; (wall seconds, report, CPU seconds of the batch
-    and the worker processes it waited for: local workers, not Ray's)."""
+def batch(inputs, out: str, extra: list[str], env, cores: int | None = None
+          ) -> tuple[float, dict, float]:
+    """Run `jaxwarp batch` in a subprocess; (wall seconds, report, the machine's busy CPU
+    seconds meanwhile: every process, Ray's own included). `cores`: run it on that many of this
+    process's cores only (as `taskset` would)."""
     shutil.rmtree(out, ignore_errors=True)
     cmd = [sys.executable, "-m", "jaxwarp", "batch", *inputs, "--out-dir", out, *SETTINGS,
            *extra]
-    c0, t0 = _cpu(), time.perf_counter()
-    p = subprocess.run(cmd, env=env, capture_output=True, text=True)
-    wall, cpu = time.perf_counter() - t0, _cpu() - c0
+    pre = None
+    if cores:
+        some = sorted(os.sched_getaffinity(0))[:cores]
+        pre = lambda: os.sched_setaffinity(0, some)  # noqa: E731
+    c0, t0 = machine_cpu(), time.perf_counter()
+    p = subprocess.run(cmd, env=env, capture_output=True, text=True, preexec_fn=pre)
+    wall, cpu = time.perf_counter() - t0, machine_cpu() - c0
     if p.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed ({p.returncode}):\n{p.stderr[-2000:]}")
     with open(os.path.join(out, "report.json")) as fh:
@@ -97,7 +111,7 @@ def correct_each(inputs, out: str, env) -> tuple[float, dict, float]:
     every call starts, loads the models and the compiled solves again); like `batch`."""
     shutil.rmtree(out, ignore_errors=True)
     os.makedirs(out)
-    c0, t0 = _cpu(), time.perf_counter()
+    c0, t0 = machine_cpu(), time.perf_counter()
     rows = []
     for clip in inputs:
         cmd = [sys.executable, "-m", "jaxwarp", "correct", clip,
@@ -107,16 +121,34 @@ def correct_each(inputs, out: str, env) -> tuple[float, dict, float]:
         if p.returncode != 0:
             raise SystemExit(f"{' '.join(cmd)} failed ({p.returncode}):\n{p.stderr[-2000:]}")
         rows.append({"wall_s": time.perf_counter() - t})
-    return time.perf_counter() - t0, {"rows": rows}, _cpu() - c0
+    return time.perf_counter() - t0, {"rows": rows}, machine_cpu() - c0
 
 
 def _env(cache: str) -> dict:
     return dict(os.environ, PYTHONPATH=ROOT, JAXWARP_CACHE_DIR=cache)
 
 
+def _how(c: str) -> tuple[list[str], int | None]:
+    """The `jaxwarp batch` flags and the core count of a configuration ENGINE:WORKERS[:...]."""
+    engine, k, *how = c.split(":")
+    extra = (["--workers", k] + (["--ray"] if engine == "ray" else [])
+             + (["--pin"] if "pin" in how else []))
+    return extra, next((int(h[5:]) for h in how if h.startswith("cores")), None)
+
+
 def throughput(args, work: str, env) -> list[str]:
     clips = make_clips(os.path.join(work, "clips"), args.clips, args.frames, *args.size)
-    batch(clips[:1], os.path.join(work, "warm"), ["--workers", "1"], env)  # fill the cache
+    # Fill the cache, untimed: every clip once per way of running the workers (the clips' face
+    # windows make several solve variants, and a worker pinned to fewer cores compiles for its
+    # own thread count: other cache entries).
+    warmed = set()
+    for c in args.configs:
+        extra, cores = _how(c) if c != "correct" else (["--workers", "1"], None)
+        way = (cores or 0) if "--pin" not in extra else -1
+        if way not in warmed:
+            warmed.add(way)
+            batch(clips, os.path.join(work, "warm"), extra, env, cores)
+            print(f"warm-up {c} (load {load()})", flush=True)
     configs = {c: [] for c in args.configs}
     loads = [load()]
     for r in range(args.rounds):
@@ -124,14 +156,12 @@ def throughput(args, work: str, env) -> list[str]:
             if c == "correct":
                 wall, rep, cpu = correct_each(clips, os.path.join(work, "out"), env)
             else:
-                engine, k, *how = c.split(":")
-                extra = (["--workers", k] + (["--ray"] if engine == "ray" else [])
-                         + (["--pin"] if "pin" in how else []))
-                wall, rep, cpu = batch(clips, os.path.join(work, "out"), extra, env)
+                extra, cores = _how(c)
+                wall, rep, cpu = batch(clips, os.path.join(work, "out"), extra, env, cores)
             per = [row["wall_s"] for row in rep["rows"]]
             configs[c].append((wall, float(np.mean(per)), cpu))
             print(f"round {r + 1} {c}: {wall:.1f} s, {60 * args.clips / wall:.2f} videos/min, "
-                  f"mean {np.mean(per):.2f} s per video, {cpu:.1f} CPU s (load {load()})",
+                  f"mean {np.mean(per):.2f} s per video, {cpu:.1f} machine CPU s (load {load()})",
                   flush=True)
             loads.append(load())
     ref = "local:1" if "local:1" in configs else args.configs[0]
@@ -144,7 +174,7 @@ def throughput(args, work: str, env) -> list[str]:
              f"x264 veryfast; correct: `jaxwarp correct` once per clip, in turn; commit {git_commit()}, {os.cpu_count()} cores; load "
              f"{loads[0]} before, {loads[-1]} after)", "",
              "| engine:workers | wall (s, median) | videos / min | vs " + ref
-             + " | mean wall per video (s) | CPU s (not Ray's) |", "|---|---|---|---|---|---|"]
+             + " | mean wall per video (s) | machine CPU s |", "|---|---|---|---|---|---|"]
     for c, runs in configs.items():
         wall = statistics.median(w for w, _, _ in runs)
         per = statistics.median(p for _, p, _ in runs)
@@ -311,7 +341,8 @@ def main(argv=None) -> int:
     ap.add_argument("--size", type=lambda s: tuple(int(v) for v in s.split("x")),
                     default=(320, 240), help="WxH")
     ap.add_argument("--configs", nargs="+", default=["correct", "local:1", "local:2", "ray:2"],
-                    help="ENGINE:WORKERS[:pin] (pin: --pin), or correct (`jaxwarp correct` "
+                    help="ENGINE:WORKERS[:pin][:coresN] (pin: --pin; coresN: the whole batch "
+                         "on N cores only, as under taskset), or correct (`jaxwarp correct` "
                          "once per clip, in turn)")
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--segments", action="store_true",
@@ -319,10 +350,12 @@ def main(argv=None) -> int:
     ap.add_argument("--split", type=int, default=64)
     ap.add_argument("--warmups", type=int, nargs="+", default=[16, 32, 64])
     ap.add_argument("--results", help="also write the table to this markdown file")
+    ap.add_argument("--cache", help="the compile cache to use and keep (default: an empty one, "
+                                    "filled by the untimed warm-up and removed at the end)")
     args = ap.parse_args(argv)
     work = tempfile.mkdtemp(prefix="jaxwarp-bench-batch-")
     try:
-        env = _env(os.path.join(work, "jax-cache"))
+        env = _env(os.path.abspath(args.cache) if args.cache else os.path.join(work, "jax-cache"))
         if args.segments:
             os.environ["JAXWARP_CACHE_DIR"] = env["JAXWARP_CACHE_DIR"]  # the in-process solves
         lines = segments(args, work, env) if args.segments else throughput(args, work, env)
