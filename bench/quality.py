@@ -18,6 +18,8 @@ targets. Writes bench/results/quality.md.
 
     python -m bench.quality                    # ~30 min on 2 busy cores
     python -m bench.quality --quick            # 2 + 2 scenes x 24 frames, one resolution
+    python -m bench.quality --frames 32 --sequential 16 --out bench/results/quality_k16.md
+                                               # sequential with a 16-frame lookahead only
 """
 
 from __future__ import annotations
@@ -46,9 +48,11 @@ HEADER = ("| set | preset | mode | face error mean | worst scene | dropped boxes
           "far-line bend p95 px | beside-face bend p95 px | wobble p99 px | border px | s |")
 
 
-def run_set(scenes, preset: str, mode: str) -> tuple[dict, list[dict], float]:
+def run_set(scenes, preset: str, mode: str, lookahead: int = 8
+            ) -> tuple[dict, list[dict], float]:
     t0 = time.perf_counter()
-    results = [E.run(sc, preset=preset, mode=mode, lookahead=8, fast=False) for sc in scenes]
+    results = [E.run(sc, preset=preset, mode=mode, lookahead=lookahead, fast=False)
+               for sc in scenes]
     for sc, r in zip(scenes, results):
         r.pop("meshes")
         if not r["converged"]:
@@ -84,6 +88,9 @@ def main():
     ap.add_argument("--training", type=int, default=None, help="training scenes (default all)")
     ap.add_argument("--held-out", type=int, default=None, help="held-out scenes (default all)")
     ap.add_argument("--no-resolutions", action="store_true")
+    ap.add_argument("--sequential", type=int, default=None, metavar="K",
+                    help="only sequential mode with this lookahead K, on both sets (no full "
+                         "mode, paper preset or frame sizes)")
     ap.add_argument("--only-resolutions", action="store_true",
                     help="only the held-out set at three frame sizes")
     ap.add_argument("--sizes", default="640x480,1920x1080,3840x2160,640x360,1920x1440",
@@ -104,15 +111,18 @@ def main():
             "held-out": [held_out.scene(i, 640, 480, n, pixels=False) for i in range(n_ho)]}
     per_scene = []
     summary = {}
-    runs = [] if args.only_resolutions else [("default", "full"), ("default", "sequential")]
-    for preset, mode in runs:
+    runs = [] if args.only_resolutions else [("default", "full", 8), ("default", "sequential", 8)]
+    if args.sequential:
+        runs, args.no_resolutions = [("default", "sequential", args.sequential)], True
+    for preset, mode, k in runs:
+        label = mode if k == 8 else f"{mode} K = {k}"
         for name, scenes in sets.items():
-            s, res, sec = run_set(scenes, preset, mode)
-            summary[(name, preset, mode)] = s
-            out.append(_row(name, preset, mode, s, sec))
+            s, res, sec = run_set(scenes, preset, mode, k)
+            summary[(name, preset, label)] = s
+            out.append(_row(name, preset, label, s, sec))
             print(out[-1], flush=True)
-            per_scene += [(name, preset, mode, sc.name, r) for sc, r in zip(scenes, res)]
-    if not args.quick and not args.only_resolutions:
+            per_scene += [(name, preset, label, sc.name, r) for sc, r in zip(scenes, res)]
+    if not args.quick and not args.only_resolutions and not args.sequential:
         s, res, sec = run_set(sets["held-out"], "paper", "full")
         out.append(_row("held-out", "paper", "full", s, sec))
         print(out[-1], flush=True)
@@ -124,7 +134,9 @@ def main():
         print(out[-1], flush=True)
 
     out += ["", "Targets (issue 10; held-out set, default preset):", ""]
-    for mode in () if args.only_resolutions else ("full", "sequential"):
+    shown = (f"sequential K = {args.sequential}" if args.sequential != 8 else "sequential",) \
+        if args.sequential else ("full", "sequential")
+    for mode in () if args.only_resolutions else shown:
         s = summary[("held-out", "default", mode)]
         parts = []
         for key, op, lim in TARGETS:
