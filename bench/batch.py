@@ -7,10 +7,10 @@ Throughput: each configuration is the real command (`python -m jaxwarp batch ...
 subprocess, worker start-up included), after an untimed run of every clip that fills the
 persistent compilation cache (once per way of running the workers: a pinned worker compiles for
 its own core count), so every configuration starts its workers from a warm cache, as a user's
-second batch does (`jaxwarp correct` uses the same cache). The CPU column is the whole machine's
-busy time during the run (/proc/stat), so Ray's own processes count too. Rounds are interleaved (correct, 1,
-2, Ray, correct, 1, ...) so that a change in the
-machine's load hits all of them; the table gives the median per configuration and `uptime`'s
+second batch does (`jaxwarp correct` uses the same cache). The CPU column is the whole
+machine's busy time during the run (/proc/stat), so Ray's own processes count too. Rounds are
+interleaved (correct, 1, 2, Ray, correct, 1, ...) so that a change in the machine's load hits
+all of them; the table gives the median per configuration and `uptime`'s
 load around the runs.
 
 Segments: one worker (`jaxwarp batch CLIP`) against `--split` on 2 workers for each warm-up,

@@ -13,9 +13,11 @@ CFG = make_config("paper", height=12, width=16, rows=3, cols=3)  # four quads, 8
 
 def _frames():
     # busiest quad: 0, 1, 2 and 3 pieces
-    return [frame_data(CFG, 20.0, [], None, np.array(s, dtype=np.float64).reshape(-1, 4)) for s in (
-        np.zeros((0, 4)), [[4.0, 3.0, 12.0, 9.0]], [[1.0, 1.0, 7.0, 5.0], [1.0, 5.0, 7.0, 1.0]],
-        [[1.0, 1.0 + 0.5 * i, 7.0, 1.2 + 0.5 * i] for i in range(3)])]
+    segments = (np.zeros((0, 4)), [[4.0, 3.0, 12.0, 9.0]],
+                [[1.0, 1.0, 7.0, 5.0], [1.0, 5.0, 7.0, 1.0]],
+                [[1.0, 1.0 + 0.5 * i, 7.0, 1.2 + 0.5 * i] for i in range(3)])
+    return [frame_data(CFG, 20.0, [], None, np.array(s, dtype=np.float64).reshape(-1, 4))
+            for s in segments]
 
 
 def test_one_k_for_every_clip():

@@ -19,7 +19,7 @@ import numpy as np
 from jaxtyping import Float
 
 from .._config import Config
-from ..energy import FrameData, bucket, rows_bucket, stack_block
+from ..energy import FrameData, bucket, stack_block
 from ..energy._data import MAX_ROWS_PER_QUAD
 from ._core import (block_gradient, compile_count, compile_solve_block, held_after, host_start,
                     solve_block)
@@ -161,11 +161,9 @@ class BlockDriver:
         self.converged = True
 
     def sizes(self, frames: Sequence[FrameData], slots: Sequence[dict]) -> tuple[int, int]:
-        """(F, K) for these frames: the driver's, grown to fit them."""
+        """(F, K) for these frames: the driver's F grown to fit them, and its one K."""
         need = max([max(s.values(), default=-1) + 1 for s in slots] + [0])
-        F = max(self.F, bucket(need, MIN_SLOTS))
-        K = max(self.K, rows_bucket(frames)) if self.lines else 1
-        return F, min(K, MAX_ROWS_PER_QUAD)
+        return max(self.F, bucket(need, MIN_SLOTS)), self.K
 
     def _stack(self, frames, slots, T, before, after, before2=None, after2=None):
         """The padded `Block` of the frames, its `HeldAfter` (or None) and its (T, F, K);
