@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from jaxwarp import make_config
-from jaxwarp.energy import frame_data, residuals, rows_bucket, stack_block
+from jaxwarp.energy import frame_data, residuals, stack_block
+from jaxwarp.energy._data import MAX_ROWS_PER_QUAD
 from jaxwarp.solve import SlotAssigner, identity_start, solve_block
 from jaxwarp.testing import assemble, direct_solve, free_columns, unflatten
 
@@ -30,9 +31,9 @@ def _blocks(kind):
     wave = np.stack([np.sin(r + c), np.cos(r - c)], axis=-1)
     kw = dict(prev_x=1.5 * wave, prev2_x=0.5 * wave, prev_theta=np.tile([1.0, 0, 0, 0], (F, 1)),
               prev_tracks={0: 0})
-    b32 = stack_block(cfg, fds, slots, T, F, rows_bucket(fds), **kw)
+    b32 = stack_block(cfg, fds, slots, T, F, MAX_ROWS_PER_QUAD, **kw)
     with jax.enable_x64(True):
-        b64 = stack_block(cfg, fds, slots, T, F, rows_bucket(fds), dtype=jnp.float64, **kw)
+        b64 = stack_block(cfg, fds, slots, T, F, MAX_ROWS_PER_QUAD, dtype=jnp.float64, **kw)
     return cfg, b32, b64
 
 

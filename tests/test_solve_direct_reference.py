@@ -9,12 +9,13 @@ import numpy as np
 import pytest
 
 from jaxwarp import make_config
-from jaxwarp.energy import frame_data, residuals, rows_bucket, stack_block
+from jaxwarp.energy import frame_data, residuals, stack_block
+from jaxwarp.energy._data import MAX_ROWS_PER_QUAD
 from jaxwarp.testing import assemble, direct_solve, free_columns, unflatten
 from jaxwarp.solve import SlotAssigner, identity_start, solve_block
 
 # 160 x 120 px at about 110 degrees diagonal FOV; 2 frames, 2 faces moving a little, a mask,
-# 3 lines. The block sizes (T 2, F 2, K = 1 line row per quad) are those solve_meshes picks for
+# 3 lines. The block sizes (T 2, F 2, K = 8 line rows per quad) are those solve_meshes picks for
 # such a clip; they are shared with the API tests. (Quads with several line rows are covered by
 # tests/test_solve_normal_operator.py: the solver sees lines only through normal_mv.)
 H, W, FOCAL = 120, 160, 70.0
@@ -53,7 +54,7 @@ def _blocks(preset):
     assert all(fd.num_faces == 2 for fd in fds) and all(fd.num_pieces > 0 for fd in fds)
     assigner = SlotAssigner()
     slots = [assigner.assign(fd.face_ids.tolist()) for fd in fds]
-    K = rows_bucket(fds)
+    K = MAX_ROWS_PER_QUAD  # what the driver packs (its one K), so the variants are shared
     b32 = stack_block(cfg, fds, slots, T, F, K)
     with jax.enable_x64(True):
         b64 = stack_block(cfg, fds, slots, T, F, K, dtype=jnp.float64)

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from jaxwarp import make_config
-from jaxwarp.energy import frame_data, rows_bucket, stack_block
+from jaxwarp.energy import frame_data, stack_block
+from jaxwarp.energy._data import MAX_ROWS_PER_QUAD
 from jaxwarp.solve import SlotAssigner, identity_start, solve_block
 
 H, W, FOCAL = 120, 160, 60.0
@@ -19,7 +20,7 @@ def _solve(border, preconditioner):
     fds = [frame_data(cfg, FOCAL, [BOX], np.ones((H, W), bool), None) for _ in range(T)]
     assigner = SlotAssigner()
     slots = [assigner.assign(fd.face_ids.tolist()) for fd in fds]
-    block = stack_block(cfg, fds, slots, T, F, rows_bucket(fds))
+    block = stack_block(cfg, fds, slots, T, F, MAX_ROWS_PER_QUAD)  # the driver's K
     sol = solve_block(block, identity_start(block), cfg)
     assert bool(sol.ok)
     return np.asarray(sol.X)
