@@ -150,8 +150,8 @@ def relax(grid: np.ndarray, X: np.ndarray, margin: float = FOLD_MARGIN,
 
 def prevent_folds(grid: np.ndarray, X: np.ndarray, margin: float = FOLD_MARGIN):
     """(X', strength, scaled): `relax`, then `unfold` for what relax left folded; strength =
-    1 - max |X' - X| / max |X| (1: X did not fold; t for a frame scaled by t), scaled whether
-    relax was not enough and the frame was scaled toward the grid."""
+    1 - max |X' - X| / max |X| (1: X did not fold; t for a frame scaled by t); scaled: True
+    when relax was not enough and the frame was scaled toward the grid."""
     X = np.asarray(X, np.float64)
     Xr, k = relax(grid, X, margin)
     if k == 0:

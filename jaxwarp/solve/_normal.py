@@ -4,8 +4,9 @@
 lines and the face diagonal) is a 9-point stencil of 2 x 2 blocks (`Stencil`), built once per
 solve and applied with shifted-array arithmetic; the face term's coupling to the similarities
 works in small windows around each face region (`face_window`: a gather and a small
-scatter-add). That is what makes a matrix-free CG fast on a CPU. tests/test_solve_normal_operator.py proves it equal to J^T J
-taken from the residual functions by jax.linearize / jax.linear_transpose.
+scatter-add). That is what makes a matrix-free CG fast on a CPU.
+tests/test_solve_normal_operator.py proves it equal to J^T J taken from the residual functions
+by jax.linearize / jax.linear_transpose.
 
 The preconditioner (`Preconditioner`) is a block LDL^T factorisation of J^T J: the similarities
 are eliminated exactly per face and frame (their 4 x 4 blocks), and the vertex block is inverted
