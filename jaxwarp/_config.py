@@ -68,6 +68,13 @@ class Config:
             of a few frames settles elsewhere on it than the whole clip's solve: sequential
             mode drifted 10 px from full mode and then folded quads at the border. 0 (the paper
             preset) leaves the energy the paper's.
+        tail: window and sequential modes (ours): the frames after the lookahead that each
+            solve assumes, as copies of the lookahead's last frame. A stream cannot see past
+            frame n + K, and a block that ends there lets its last frames go where their own
+            data puts them, so each newly arrived frame moves the emitted one (wobble). The
+            tail stands for the frames to come with the latest one held: a terminal cost
+            (bench/RESULTS.md section 1). It costs solve time, not latency: frame n is still
+            emitted once frame n + K arrives. 0 (here and in the paper preset): no tail.
     """
 
     height: int
@@ -93,10 +100,11 @@ class Config:
     preconditioner: str = "h0"
     accel: float = 0.0
     anchor: float = 0.0
+    tail: int = 0
 
     def __post_init__(self):
         # every check names its field: a Config built by hand is checked like make_config's
-        for name in ("height", "width", "rows", "cols", "max_iters"):
+        for name in ("height", "width", "rows", "cols", "max_iters", "tail"):
             object.__setattr__(self, name, _as_int(name, getattr(self, name)))
         for name in _WEIGHTS + ("face_expand", "region_softness", "tol_px"):
             v = getattr(self, name)
@@ -126,6 +134,8 @@ class Config:
         if self.tol_px <= 0:
             raise ValueError(f"Config.tol_px must be a finite number of px > 0, got "
                              f"{self.tol_px!r}")
+        if self.tail < 0:
+            raise ValueError(f"Config.tail must be an integer >= 0, got {self.tail!r}")
         if self.max_iters <= 0:
             raise ValueError(f"Config.max_iters must be an integer > 0, got {self.max_iters!r}")
         for name in ("line_taper_inner", "line_taper_outer"):

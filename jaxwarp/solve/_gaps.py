@@ -28,7 +28,7 @@ import numpy as np
 from .._config import Config
 from ..energy import FrameData
 
-__all__ = ["FaceRow", "face_row", "fill_frame", "MAX_GAP", "HOLD"]
+__all__ = ["FaceRow", "face_row", "fill_frame", "extrapolate", "MAX_GAP", "HOLD"]
 
 MAX_GAP = 30  # frames: the longest gap filled (1 s at 30 fps)
 HOLD = 4  # frames: a gap whose end is not known holds the last box this long, fading
@@ -149,3 +149,52 @@ def fill_frame(cfg: Config, fd: FrameData, m: int, tracks, before: Lookup, after
                               face_weight=weights, face_centre=centres)
     return out, [t for t, *_ in add]
 
+
+
+def extrapolate(cfg: Config, before: FrameData, last: FrameData, step: int,
+                count: int) -> list[FrameData]:
+    """The `count` frames after `last`, predicted: each face moves on at constant velocity.
+
+    A face in both frames moves its box by (box_last - box_before) / step a frame (`before` is
+    `step` frames before `last`), its region moved with it (`_move_region`, the box before the
+    frame's clip, so that a head that leaves the frame takes its region with it); its weight
+    and stereographic centre are recomputed for the box clipped to the frame, as `frame_data`
+    computes them, and a region left with fewer than 3 vertices' worth is dropped. A face only
+    in `last` stays where it is. Lines, the mesh and the focal length are `last`'s. This is
+    the streaming tail's guess of the frames not seen yet (`Config.tail`).
+    """
+    ids = last.face_ids.tolist()
+    old = {int(t): k for k, t in enumerate(before.face_ids.tolist())}
+    hi = np.array([cfg.width, cfg.height, cfg.width, cfg.height], np.float64)
+    out = []
+    for j in range(1, count + 1):
+        keep, boxes, members, weights, centres = [], [], [], [], []
+        for k, tid in enumerate(ids):
+            box = np.asarray(last.face_boxes[k], np.float64)
+            member = np.asarray(last.face_member[k], np.float64)
+            w = float(last.face_weight[k])
+            if int(tid) in old and step > 0:
+                v = (box - np.asarray(before.face_boxes[old[int(tid)]], np.float64)) / step
+                moved = box + j * v
+                member = _move_region(cfg, FaceRow(box, member), moved)
+                box = np.clip(moved, 0.0, hi)
+                if box[2] - box[0] <= 0 or box[3] - box[1] <= 0 or member.sum() < 3.0:
+                    continue
+                w = _weight(cfg, box)
+            keep.append(k)
+            boxes.append(box)
+            members.append(member)
+            weights.append(w)
+            centres.append((member[..., None] * last.stereo).sum(axis=(0, 1)) / member.sum())
+        if not keep:
+            fd = dataclasses.replace(
+                last, face_ids=np.zeros(0, np.int64), face_boxes=np.zeros((0, 4)),
+                face_member=np.zeros((0, cfg.rows, cfg.cols)), face_weight=np.zeros(0),
+                face_centre=np.zeros((0, 2)))
+        else:
+            fd = dataclasses.replace(
+                last, face_ids=np.asarray(last.face_ids)[keep], face_boxes=np.stack(boxes),
+                face_member=np.stack(members), face_weight=np.array(weights),
+                face_centre=np.stack(centres))
+        out.append(fd)
+    return out

@@ -43,8 +43,9 @@ from ._coarse import coarse_correction, coarse_step, nodes
 from ._driver import MIN_SLOTS, BlockDriver, BlockResult, Held, time_bucket
 from ._fold import prevent_folds
 from ._frames import FrameStore
+from ._gaps import extrapolate
 
-__all__ = ["Emitted", "paper_similarity", "StreamSchedule", "FullSchedule", "FULL_BLOCK",
+__all__ = ["Emitted", "paper_similarity", "stream_length", "StreamSchedule", "FullSchedule", "FULL_BLOCK",
            "FULL_CYCLES", "FULL_WINDOW", "FULL_OVERLAP"]
 
 FULL_BLOCK = 128  # full mode: frames per block of a long clip (fits 2 GB at 1080p)
@@ -121,12 +122,22 @@ class _Base:
         return e, X
 
 
+def stream_length(lookahead: int, tail: int, received: int) -> int:
+    """T, the padded frames of a streaming block once `received` frames have arrived: K + 1
+    plus the tail's frames (`Config.tail`) from the first full window on, the stream itself
+    (bucketed) while it is shorter than K + 1."""
+    if received > lookahead:
+        return lookahead + 1 + tail
+    return min(lookahead + 1, time_bucket(max(received, 1)))
+
+
 class StreamSchedule(_Base):
     """Sequential, window and per-frame modes: one block per emitted run of `stride` frames."""
 
     def __init__(self, cfg, grid, store, driver, *, past: int, lookahead: int, stride: int):
         super().__init__(cfg, grid, store, driver)
         self.past, self.lookahead, self.stride = past, lookahead, stride
+        self.tail = cfg.tail if driver.temporal and lookahead else 0
         self.next = 0
         self._held: Held | None = None  # frame next - 1 as emitted
         self._held2: Held | None = None  # frame next - 2 (the second-difference term reads it)
@@ -153,10 +164,16 @@ class StreamSchedule(_Base):
         idx = list(range(n, hi + 1))
         got = [self.store.frame(i) for i in idx]
         frames, slots = [g[0] for g in got], [g[1] for g in got]
-        # one padded length for the whole stream: K + 1, or the stream itself while shorter
-        T = min(self.lookahead + 1, time_bucket(received))
+        # one padded length for the whole stream: K + 1 (and the tail), or the stream itself
+        # while shorter
+        T = stream_length(self.lookahead, self.tail, received)
         last = self._warm.get(max(self._warm)) if self._warm else None
         warm = [self._warm.get(i, last) for i in idx]
+        if self.tail and hi == n + self.lookahead:  # frames after hi not seen yet: predicted
+            step = min(2, len(frames) - 1)
+            frames += extrapolate(self.cfg, frames[-1 - step], frames[-1], step, self.tail)
+            slots += [slots[-1]] * self.tail
+            warm += [warm[-1]] * self.tail
         res = self.driver.solve(frames, slots, T=T, before=self._held, warm=warm,
                                 before2=self._held2)
         self._warm = {i: (res.X[j], res.theta[j]) for j, i in enumerate(idx)}

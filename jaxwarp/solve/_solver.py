@@ -27,7 +27,7 @@ from ._driver import BlockDriver, SlotAssigner, time_bucket
 from ._frames import FrameStore
 from ._gaps import HOLD, MAX_GAP
 from ._schedule import (FULL_BLOCK, FULL_CYCLES, FULL_OVERLAP, FULL_WINDOW, Emitted,
-                        FullSchedule, StreamSchedule)
+                        FullSchedule, StreamSchedule, stream_length)
 
 __all__ = ["MeshSolver", "SolverStats", "MODES", "check_stride", "check_window"]
 
@@ -224,7 +224,7 @@ class MeshSolver:
         if self.mode == "per_frame":
             return 1
         n = self.n_frames if self.n_frames else self.lookahead + 1
-        return min(self.lookahead + 1, time_bucket(max(n, 1)))
+        return stream_length(self.lookahead, self._schedule.tail, n)
 
     def precompile(self, example: FrameData | None = None, *, background: bool = True):
         """Compile the solve for the block shape this run will use, ahead of the first frame.
