@@ -69,12 +69,14 @@ class Config:
             mode drifted 10 px from full mode and then folded quads at the border. 0 (the paper
             preset) leaves the energy the paper's.
         tail: window and sequential modes (ours): the frames after the lookahead that each
-            solve assumes, as copies of the lookahead's last frame. A stream cannot see past
-            frame n + K, and a block that ends there lets its last frames go where their own
-            data puts them, so each newly arrived frame moves the emitted one (wobble). The
-            tail stands for the frames to come with the latest one held: a terminal cost
+            solve predicts, from its last frames with every face moved on at constant velocity
+            (`solve.extrapolate`). A stream cannot see past frame n + K, and a block that ends
+            there leaves its last frames free to go where their own data puts them, so each
+            newly arrived frame moves the emitted one (wobble), and a face walking toward a
+            corner is corrected late. The tail stands for the frames to come: a terminal cost
             (bench/RESULTS.md section 1). It costs solve time, not latency: frame n is still
-            emitted once frame n + K arrives. 0 (here and in the paper preset): no tail.
+            emitted once frame n + K arrives. 0 (here and in the paper preset): no tail; the
+            default preset sets 4.
     """
 
     height: int
@@ -181,8 +183,12 @@ _PAPER = dict(
 _DEFAULT = dict(
     face=128.0, smooth=1.0, edge=2.0, boundary=1024.0, line=23170.4, coherence=22.627,
     temporal=90.51, accel=2048.0, anchor=0.05, scale=1e-3, region_softness=1.0, normalise=True,
-    line_taper_inner=1.0, line_taper_outer=4.25, preconditioner="mg", max_iters=800,
+    line_taper_inner=1.0, line_taper_outer=4.25, preconditioner="mg", max_iters=800, tail=4,
 )
+# The streaming tail (`Config.tail`): sequential K = 8 on the training set, 32 frames, true
+# inputs: face error 0.240 -> 0.229, wobble p99 0.105 -> 0.096 px, far-line bend 0.128 -> 0.128
+# px with tail 4 (tail 8: 0.228, 0.095, 0.136; copies of the last frame without the faces moved
+# on, tail 4: 0.238, 0.102). It makes each streaming block K + 1 + 4 frames long.
 # The anchor term (ours, `Config.anchor`) and the local relaxation of folds (`solve.relax`): the
 # paper's terms leave a slow global shear of the mesh nearly free, so sequential mode's short
 # blocks settled up to 10 px away from the whole clip's solve on training scene 2 and then folded

@@ -7,9 +7,9 @@ import pytest
 
 from jaxwarp import make_config, metrics
 from jaxwarp.energy import frame_data
-from jaxwarp.solve import BlockDriver, Held, MeshSolver, SlotAssigner, solve_meshes
-from jaxwarp.solve._gaps import MAX_GAP, extrapolate
-from jaxwarp.solve._schedule import stream_length
+from jaxwarp.solve import (BlockDriver, Held, MeshSolver, SlotAssigner, extrapolate, solve_meshes,
+                           stream_length)
+from jaxwarp.solve._gaps import MAX_GAP
 
 H, W, FOCAL, N, K, TAIL = 120, 160, 70.0, 12, 2, 4
 LINES = np.array([[0.0, 110.0, 70.0, 115.0], [150.0, 0.0, 155.0, 60.0], [60.0, 20.0, 60.0, 80.0]])

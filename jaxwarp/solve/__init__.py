@@ -18,7 +18,7 @@ from ._core import (
 )
 from ._driver import BlockDriver, BlockResult, Held, SlotAssigner, time_bucket
 from ._fold import FOLD_MARGIN, corner_jacobians, prevent_folds, relax, unfold
-from ._gaps import FaceRow, face_row, fill_frame
+from ._gaps import FaceRow, extrapolate, face_row, fill_frame
 from ._modes import SolveResult, collect, solve_meshes
 from ._normal import (
     FaceGeometry,
@@ -31,5 +31,13 @@ from ._normal import (
     stencil,
 )
 from ._pcg import NormalPCG, pcg
-from ._schedule import FULL_BLOCK, FULL_CYCLES, FULL_OVERLAP, FULL_WINDOW, Emitted, paper_similarity
+from ._schedule import (
+    FULL_BLOCK,
+    FULL_CYCLES,
+    FULL_OVERLAP,
+    FULL_WINDOW,
+    Emitted,
+    paper_similarity,
+    stream_length,
+)
 from ._solver import MODES, MeshSolver, SolverStats, check_stride, check_window

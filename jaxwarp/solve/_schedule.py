@@ -45,8 +45,8 @@ from ._fold import prevent_folds
 from ._frames import FrameStore
 from ._gaps import extrapolate
 
-__all__ = ["Emitted", "paper_similarity", "stream_length", "StreamSchedule", "FullSchedule", "FULL_BLOCK",
-           "FULL_CYCLES", "FULL_WINDOW", "FULL_OVERLAP"]
+__all__ = ["Emitted", "paper_similarity", "stream_length", "StreamSchedule", "FullSchedule",
+           "FULL_BLOCK", "FULL_CYCLES", "FULL_WINDOW", "FULL_OVERLAP"]
 
 FULL_BLOCK = 128  # full mode: frames per block of a long clip (fits 2 GB at 1080p)
 FULL_WINDOW = 2048  # full mode: the frames of one Gauss-Seidel window of a long clip
