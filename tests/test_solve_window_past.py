@@ -24,22 +24,23 @@ def _clip():
 def test_the_past_is_the_emitted_meshes():
     # frame n is the first frame of the minimiser over frames n .. n + K with frames n - 1 and
     # n - 2 held at the meshes already emitted for them (n - 2 for the default preset's
-    # second-difference term): whatever P is, the window solves no past frame again
-    frames, K = _clip(), 2
+    # second-difference term): whatever P is, the window solves no past frame again (without
+    # the streaming tail here: tests/test_solve_tail.py checks the blocks with it)
+    frames, K, cfg = _clip(), 2, CFG.replace(tail=0)
     out = []
-    s = MeshSolver(CFG, "window", past=4, lookahead=K)
+    s = MeshSolver(cfg, "window", past=4, lookahead=K)
     for fd in frames:
         out += s.push(fd)
     out += list(s.finish())
     a = SlotAssigner(reserve=MAX_GAP)
     slots = [a.assign(fd.face_ids.tolist()) for fd in frames]
-    d = BlockDriver(CFG)
+    d = BlockDriver(cfg)
     for n in range(1, N):
         held = Held(out[n - 1].mesh - s.grid, out[n - 1].theta, slots[n - 1])
         held2 = Held(out[n - 2].mesh - s.grid, out[n - 2].theta, slots[n - 2]) if n > 1 else None
         hi = min(N, n + K + 1)
         ref = d.solve(frames[n:hi], slots[n:hi], T=K + 1, before=held, before2=held2)
-        np.testing.assert_allclose(out[n].mesh - s.grid, ref.X[0], atol=2 * CFG.tol_px)
+        np.testing.assert_allclose(out[n].mesh - s.grid, ref.X[0], atol=2 * cfg.tol_px)
 
 
 @pytest.mark.parametrize("K", [1, 2])

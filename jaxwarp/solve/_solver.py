@@ -160,7 +160,8 @@ class MeshSolver:
                                           overlap=overlap)
         else:
             self._schedule = StreamSchedule(cfg, self.grid, self._store, self._driver,
-                                            past=past, lookahead=lookahead, stride=self.stride)
+                                            past=past, lookahead=lookahead, stride=self.stride,
+                                            n_frames=n_frames)
         self._out = 0
         self._max_err = 0.0
         self._finished = False

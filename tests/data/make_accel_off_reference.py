@@ -27,7 +27,7 @@ def clip(cfg):
 
 # the default preset's weights when the reference was made (07621d0); the preset has moved since
 WEIGHTS = {"default": dict(face=32.0, line=11585.2, coherence=22.627, temporal=181.02, accel=0.0,
-                           anchor=0.0),
+                           anchor=0.0, tail=0),
            "paper": dict(accel=0.0)}
 
 
