@@ -45,3 +45,23 @@ def test_bad_thread_count_is_refused(clip, tmp_path):
         V.VideoReader(clip, threads=0)
     with pytest.raises(ValueError, match="threads"):
         V.VideoWriter(str(tmp_path / "x.mp4"), 32, 32, 10, threads=0)
+
+
+def test_the_process_default_applies_where_no_count_is_given(clip, tmp_path):
+    # a batch worker with one core sets 1 for the readers and writers it opens
+    try:
+        V.set_codec_threads(1)
+        with V.VideoWriter(str(tmp_path / "c.mp4"), 32, 32, 10, preset="ultrafast") as w:
+            assert w._vs.codec_context.thread_count == 1
+            w.write(np.zeros((32, 32, 3), np.uint8))
+        with V.VideoWriter(str(tmp_path / "d.mp4"), 32, 32, 10, threads=2) as w:
+            assert w._vs.codec_context.thread_count == 2  # a given count wins
+            w.write(np.zeros((32, 32, 3), np.uint8))
+        assert V.VideoReader(clip)._threads == 1
+        assert len(list(V.VideoReader(clip).frames())) == 12
+    finally:
+        V.set_codec_threads(None)
+    assert V.VideoReader(clip)._threads is None
+    for bad in (0, -1, True):
+        with pytest.raises(ValueError, match="codec threads"):
+            V.set_codec_threads(bad)

@@ -131,6 +131,7 @@ class Worker:
         import numpy as np
 
         from .._stages import limit_threads
+        from ..video import set_codec_threads
         from ..perception import Perception
 
         self.name = f"{name}@{socket.gethostname()}:{os.getpid()}"
@@ -142,6 +143,9 @@ class Worker:
         share = cores or len(os.sched_getaffinity(0))
         self.threads = max(1, int(share) // 2)
         limit_threads(self.threads)
+        # and the decoder and encoder as many threads as the worker has cores, not one per
+        # core of the machine (bench/RESULTS.md section 9)
+        set_codec_threads(max(1, int(share)))
         # the detector's and segmenter's sessions are made once per process: load them now, not
         # in the first video
         Perception().process(np.zeros((64, 64, 3), np.uint8))

@@ -40,6 +40,8 @@ from ._common import (
     TruncatedVideoError,
     VideoError,
     VideoWarning,
+    codec_threads,
+    set_codec_threads,
 )
 from ._exif import exif_focal_px
 from ._images import is_image_path, read_image, write_image
@@ -51,6 +53,8 @@ from ._sequence import ImageSequence, is_image_sequence
 from ._writer import VideoWriter, pick_pix_fmt, write_frames_as_video
 
 __all__ = [
+    "set_codec_threads",
+    "codec_threads",
     "VideoError",
     "TruncatedVideoError",
     "VideoWarning",

@@ -8,10 +8,29 @@ __all__ = [
     "VideoWarning",
     "IMAGE_EXTENSIONS",
     "VIDEO_EXTENSIONS",
+    "set_codec_threads",
+    "codec_threads",
 ]
 
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp")
 VIDEO_EXTENSIONS = (".mp4", ".mov", ".m4v", ".mkv", ".avi", ".webm")
+
+_CODEC_THREADS: list = [None]
+
+
+def set_codec_threads(n: int | None) -> None:
+    """The decoder and encoder threads of the readers and writers this process opens from now
+    on where they are not given `threads` (None: FFmpeg's choice, about one per core). A batch
+    worker with one core of its own sets 1: the codecs' frame threads would otherwise fight the
+    other workers for the cores and spend more CPU on the same frames."""
+    if n is not None and (isinstance(n, bool) or int(n) < 1):
+        raise ValueError(f"codec threads must be >= 1 or None, got {n!r}")
+    _CODEC_THREADS[0] = None if n is None else int(n)
+
+
+def codec_threads(threads: int | None) -> int | None:
+    """`threads` where given, else the process's default (`set_codec_threads`)."""
+    return _CODEC_THREADS[0] if threads is None else int(threads)
 
 
 class VideoError(Exception):

@@ -9,7 +9,7 @@ from typing import Iterator
 
 import numpy as np
 
-from ._common import TruncatedVideoError, VideoError, VideoWarning, _av, _one_line
+from ._common import TruncatedVideoError, VideoError, VideoWarning, _av, _one_line, codec_threads
 from ._orientation import upright
 from ._probe import VideoInfo, open_input, probe, video_stream
 
@@ -65,7 +65,7 @@ class VideoReader:
         self.dtype = dt
         self.allow_truncated = bool(allow_truncated)
         self.frames_decoded = 0
-        self._threads = None if threads is None else int(threads)
+        self._threads = codec_threads(threads)
         self._container = None
 
     @property

@@ -11,7 +11,7 @@ from typing import Sequence
 import numpy as np
 
 from ._audio import AudioCopy
-from ._common import VideoError, VideoWarning, _av, _one_line
+from ._common import VideoError, VideoWarning, _av, _one_line, codec_threads
 from ._orientation import normalise_rotation, to_storage
 from ._outputs import check_output, commit_partial, discard_partial, partial_path
 from ._probe import VideoInfo, pix_fmt_bits
@@ -111,6 +111,7 @@ class VideoWriter:
             raise VideoError(f"output {self.path} is the input; choose another output path")
         if threads is not None and int(threads) < 1:
             raise ValueError(f"threads must be >= 1 or None, got {threads}")
+        threads = codec_threads(threads)
         if fps is None:
             fps = source.fps if source is not None else Fraction(30, 1)
         self.fps = Fraction(fps).limit_denominator(1_000_000)
