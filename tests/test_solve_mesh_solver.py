@@ -85,7 +85,7 @@ def test_past_and_lookahead_beyond_the_clip_are_clamped():
     frames = _clip(4)
     with pytest.warns(UserWarning, match="lookahead=1000 is longer than the clip"):
         s = MeshSolver(CFG, "sequential", lookahead=1000, n_frames=4)
-    assert s.lookahead == 3 and s.block_shape() == 4
+    assert s.lookahead == 3 and s.block_shape() == 4 + CFG.tail  # K + 1 and the tail
     with pytest.warns(UserWarning, match="past=500"):
         w = MeshSolver(CFG, "window", past=500, lookahead=2, n_frames=4)
     assert w.past == 3

@@ -55,15 +55,13 @@ def test_tail_is_a_count(bad):
         CFG.replace(tail=bad)
 
 
-@pytest.mark.parametrize("known", [False, True])
-def test_each_block_predicts_its_tail(known):
+def test_each_block_predicts_its_tail():
     # frame n is the first frame of the minimiser over n .. n + K and `tail` frames predicted
     # from frames n + K - 2 and n + K, frames n - 1 and n - 2 held as emitted; near the clip's
-    # end (no frame n + K at finish, or frame n + K the last of a clip whose length is known)
-    # nothing is predicted
+    # end (no frame n + K at finish) nothing is predicted
     cfg = CFG.replace(tail=TAIL)
     frames = _clip(cfg)
-    s = MeshSolver(cfg, "sequential", lookahead=K, n_frames=N if known else None)
+    s = MeshSolver(cfg, "sequential", lookahead=K)
     assert s.block_shape() == K + 1 + TAIL
     out = []
     for fd in frames:
@@ -76,7 +74,7 @@ def test_each_block_predicts_its_tail(known):
     d = BlockDriver(cfg)
     for n in range(N):
         hi = min(N, n + K + 1)
-        extra = TAIL if hi == n + K + 1 and not (known and hi == N) else 0
+        extra = TAIL if hi == n + K + 1 else 0
         fr = frames[n:hi] + extrapolate(cfg, frames[hi - 3], frames[hi - 1], 2, extra)
         sl = slots[n:hi] + [slots[hi - 1]] * extra
         ref = d.solve(fr, sl, T=K + 1 + TAIL, before=held(n - 1) if n else None,

@@ -134,13 +134,12 @@ def stream_length(lookahead: int, tail: int, received: int) -> int:
 class StreamSchedule(_Base):
     """Sequential, window and per-frame modes: one block per emitted run of `stride` frames."""
 
-    def __init__(self, cfg, grid, store, driver, *, past: int, lookahead: int, stride: int,
-                 n_frames: int | None = None):
+    def __init__(self, cfg, grid, store, driver, *, past: int, lookahead: int, stride: int):
         super().__init__(cfg, grid, store, driver)
         self.past, self.lookahead, self.stride = past, lookahead, stride
-        self.n_frames = n_frames  # the clip's length where known: no tail past its end
-        short = n_frames is not None and n_frames <= lookahead + 1
-        self.tail = cfg.tail if driver.temporal and lookahead and not short else 0
+        # only what has arrived decides the tail (not a clip length given ahead), so a stream
+        # pushed frame by frame gives the meshes of `solve_meshes` on the same frames
+        self.tail = cfg.tail if driver.temporal and lookahead else 0
         self.next = 0
         self._held: Held | None = None  # frame next - 1 as emitted
         self._held2: Held | None = None  # frame next - 2 (the second-difference term reads it)
@@ -172,9 +171,7 @@ class StreamSchedule(_Base):
         T = stream_length(self.lookahead, self.tail, received)
         last = self._warm.get(max(self._warm)) if self._warm else None
         warm = [self._warm.get(i, last) for i in idx]
-        # frames after hi not seen yet: predicted (unless the clip is known to end at hi)
-        if (self.tail and hi == n + self.lookahead
-                and (self.n_frames is None or hi < self.n_frames - 1)):
+        if self.tail and hi == n + self.lookahead:  # frames after hi not seen yet: predicted
             step = min(2, len(frames) - 1)
             frames += extrapolate(self.cfg, frames[-1 - step], frames[-1], step, self.tail)
             slots += [slots[-1]] * self.tail

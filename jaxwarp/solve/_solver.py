@@ -160,8 +160,7 @@ class MeshSolver:
                                           overlap=overlap)
         else:
             self._schedule = StreamSchedule(cfg, self.grid, self._store, self._driver,
-                                            past=past, lookahead=lookahead, stride=self.stride,
-                                            n_frames=n_frames)
+                                            past=past, lookahead=lookahead, stride=self.stride)
         self._out = 0
         self._max_err = 0.0
         self._finished = False
