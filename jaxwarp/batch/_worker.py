@@ -131,8 +131,8 @@ class Worker:
         import numpy as np
 
         from .._stages import limit_threads
-        from ..video import set_codec_threads
         from ..perception import Perception
+        from ..video import set_codec_threads
 
         self.name = f"{name}@{socket.gethostname()}:{os.getpid()}"
         self.engine = engine

@@ -150,7 +150,6 @@ def fill_frame(cfg: Config, fd: FrameData, m: int, tracks, before: Lookup, after
     return out, [t for t, *_ in add]
 
 
-
 def extrapolate(cfg: Config, before: FrameData, last: FrameData, step: int,
                 count: int) -> list[FrameData]:
     """The `count` frames after `last`, predicted: each face moves on at constant velocity.

@@ -4,6 +4,9 @@
   arrived, frames n .. n + K are one block, frame n - 1 is held at the mesh already emitted for
   it, and frames n .. n + S - 1 are emitted. With the second-difference term (`Config.accel`,
   ours) frame n - 2 is held as emitted too: it ties the velocity across the emitted frame.
+- the tail (`Config.tail`, ours; both modes above): a block whose lookahead is full appends
+  `tail` frames predicted after frame n + K (`extrapolate`: the faces moved on at constant
+  velocity), so that its last frames are not free; the block is K + 1 + tail frames long.
 - window P, K: the same block, with the P past frames n - P .. n - 1 held at their emitted
   meshes. Under the paper's first-difference temporal and coherence terms only frame n - 1 of
   them enters the energy, so the solve is sequential K's: a window never moves a frame it has
