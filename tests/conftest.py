@@ -20,6 +20,18 @@ def _release_compiled_variants():
     release_variants()
 
 
+@pytest.fixture(autouse=True)
+def _codec_threads_as_found():
+    """A batch `Worker` made in the test process sets the process's codec threads for the
+    readers and writers opened after it (`video.set_codec_threads`): each test starts from
+    FFmpeg's own choice and leaves it so."""
+    from jaxwarp import video
+
+    video.set_codec_threads(None)
+    yield
+    video.set_codec_threads(None)
+
+
 @pytest.fixture
 def make_block():
     """A factory for hand-made `Block`s: every term off (zero weights, empty face slots pinned to
