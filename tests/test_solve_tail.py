@@ -94,3 +94,29 @@ def test_the_tail_brings_the_stream_toward_the_whole_clip():
     # 0.27 against 0.57 px from full mode, wobble 0.104 against 0.131 px, when written
     assert gap[TAIL] < 0.7 * gap[0], gap
     assert wobble[TAIL] < 0.9 * wobble[0], wobble
+
+
+def test_a_block_starts_from_the_last_blocks_prediction():
+    # the frame that arrives was the last block's first predicted frame, and each predicted
+    # frame was one of its predictions too: the block's warm start is what the last block
+    # solved for every frame it held, the arrived frame included
+    cfg = CFG.replace(tail=TAIL)
+    s = MeshSolver(cfg, "sequential", lookahead=K)
+    calls = []
+    solve = s._driver.solve
+
+    def spy(frames, slots, **kw):
+        res = solve(frames, slots, **kw)
+        calls.append((kw["warm"], res))
+        return res
+
+    s._driver.solve = spy
+    for fd in _clip(cfg, back=False):
+        s.push(fd)
+    full = [(w, r) for w, r in calls if len(r.X) == K + 1 + TAIL]
+    assert len(full) >= 3
+    for (_, last), (warm, _) in zip(full, full[1:]):
+        for j in range(K + TAIL):  # frame n + 1 + j was the last block's frame j + 1
+            np.testing.assert_array_equal(warm[j][0], last.X[j + 1])
+            np.testing.assert_array_equal(warm[j][1], last.theta[j + 1])
+        np.testing.assert_array_equal(warm[-1][0], last.X[-1])  # past its end: its last frame

@@ -29,7 +29,21 @@ from ._weights import (accel_weight, face_scale_weights, face_vertex_weights, li
 
 __all__ = ["FrameData", "frame_data", "CompactFrame", "compact", "compact_frame", "expand",
            "as_frame_data", "check_segments", "Block", "stack_block", "rows_bucket",
-           "validate_boxes", "bucket"]
+           "validate_boxes", "bucket", "face_weight", "region_centre"]
+
+
+def face_weight(box, width: int, height: int) -> float:
+    """w_k = tanh(2 r_k / r_max) of Eq. face_term: r_k is the distance of the box's centre
+    (x0, y0, x1, y1) from the frame's centre and r_max half the frame's diagonal."""
+    x0, y0, x1, y1 = box
+    r_k = math.hypot(0.5 * (x0 + x1) - 0.5 * width, 0.5 * (y0 + y1) - 0.5 * height)
+    return math.tanh(2.0 * r_k / (0.5 * math.hypot(width, height)))
+
+
+def region_centre(member: np.ndarray, stereo: np.ndarray) -> np.ndarray:
+    """A face region's centre on the stereographic mesh: the membership-weighted mean of
+    `stereo` (R, C, 2) over `member` (R, C); the centre its similarity turns about."""
+    return (member[..., None] * stereo).sum(axis=(0, 1)) / member.sum()
 
 
 @dataclass(frozen=True)
@@ -205,20 +219,16 @@ def frame_data(cfg: Config, focal: float, faces=None, mask=None, lines=None) -> 
             axes = (int(round(4 * (x1 - x0) / 2)), int(round(4 * (y1 - y0) / 2)))
             cv2.ellipse(mask, centre, axes, 0, 0, 360, 1, -1, lineType=cv2.LINE_8, shift=2)
         ii = cv2.integral(mask).astype(np.float64)
-    r_max = 0.5 * math.hypot(W, H)
     ids, kept, members, weights, centres = [], [], [], [], []
     for box in boxes:
         m = _region_membership(box, ii, grid, cfg)
-        total = m.sum()
-        if total < 3.0:  # a similarity needs a few vertices; a sliver of a face is left alone
+        if m.sum() < 3.0:  # a similarity needs a few vertices; a sliver of a face is left alone
             continue
-        _, x0, y0, x1, y1 = box
-        r_k = math.hypot(0.5 * (x0 + x1) - 0.5 * W, 0.5 * (y0 + y1) - 0.5 * H)
         ids.append(box[0])
         kept.append(box[1:])
         members.append(m)
-        weights.append(math.tanh(2.0 * r_k / r_max))
-        centres.append((m[..., None] * stereo).sum(axis=(0, 1)) / total)
+        weights.append(face_weight(box[1:], W, H))
+        centres.append(region_centre(m, stereo))
     quad, coef, normal, mid = split_segments(check_segments(lines), H, W, cfg.rows, cfg.cols,
                                              midpoints=True)
     F = len(ids)

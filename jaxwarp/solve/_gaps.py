@@ -20,13 +20,12 @@ stereographic mesh are recomputed for the filled box, as `frame_data` computes t
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Callable, NamedTuple
 
 import numpy as np
 
 from .._config import Config
-from ..energy import FrameData
+from ..energy import FrameData, face_weight, region_centre
 
 __all__ = ["FaceRow", "face_row", "fill_frame", "extrapolate", "MAX_GAP", "HOLD"]
 
@@ -92,13 +91,6 @@ def _move_region(cfg: Config, row: FaceRow, box: np.ndarray) -> np.ndarray:
     return np.clip(_bilinear(row.member, src_y / hy, src_x / hx), 0.0, 1.0)
 
 
-def _weight(cfg: Config, box: np.ndarray) -> float:
-    """w_k = tanh(2 r_k / r_max) of Eq. face_term for a box (as `frame_data`)."""
-    W, H = cfg.width, cfg.height
-    r_k = math.hypot(0.5 * (box[0] + box[2]) - 0.5 * W, 0.5 * (box[1] + box[3]) - 0.5 * H)
-    return math.tanh(2.0 * r_k / (0.5 * math.hypot(W, H)))
-
-
 Lookup = Callable[[int], "tuple[int, FaceRow] | None"]
 
 
@@ -127,10 +119,10 @@ def fill_frame(cfg: Config, fd: FrameData, m: int, tracks, before: Lookup, after
             box = (1 - u) * row0.box + u * row1.box
             member = ((1 - u) * _move_region(cfg, row0, box)
                       + u * _move_region(cfg, row1, box))
-            w = _weight(cfg, box)
+            w = face_weight(box, cfg.width, cfg.height)
         elif m - i0 <= min(hold, max_gap):
             box, member = row0.box, row0.member
-            w = _weight(cfg, box) * (1.0 - (m - i0) / (hold + 1))
+            w = face_weight(box, cfg.width, cfg.height) * (1.0 - (m - i0) / (hold + 1))
         else:
             continue
         if member.sum() < 3.0 or w <= 0:  # as frame_data: too small a region is no face
@@ -143,7 +135,7 @@ def fill_frame(cfg: Config, fd: FrameData, m: int, tracks, before: Lookup, after
     members = np.concatenate([fd.face_member.reshape(-1, cfg.rows, cfg.cols),
                               np.stack([mm for _, _, mm, _ in add])])
     weights = np.concatenate([fd.face_weight, np.array([w for *_, w in add])])
-    centres = [(mm[..., None] * fd.stereo).sum(axis=(0, 1)) / mm.sum() for _, _, mm, _ in add]
+    centres = [region_centre(mm, fd.stereo) for _, _, mm, _ in add]
     centres = np.concatenate([fd.face_centre.reshape(-1, 2), np.stack(centres)])
     out = dataclasses.replace(fd, face_ids=ids, face_boxes=boxes, face_member=members,
                               face_weight=weights, face_centre=centres)
@@ -179,12 +171,12 @@ def extrapolate(cfg: Config, before: FrameData, last: FrameData, step: int,
                 box = np.clip(moved, 0.0, hi)
                 if box[2] - box[0] <= 0 or box[3] - box[1] <= 0 or member.sum() < 3.0:
                     continue
-                w = _weight(cfg, box)
+                w = face_weight(box, cfg.width, cfg.height)
             keep.append(k)
             boxes.append(box)
             members.append(member)
             weights.append(w)
-            centres.append((member[..., None] * last.stereo).sum(axis=(0, 1)) / member.sum())
+            centres.append(region_centre(member, last.stereo))
         if not keep:
             fd = dataclasses.replace(
                 last, face_ids=np.zeros(0, np.int64), face_boxes=np.zeros((0, 4)),

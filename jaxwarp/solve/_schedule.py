@@ -172,16 +172,19 @@ class StreamSchedule(_Base):
         # one padded length for the whole stream: K + 1 (and the tail), or the stream itself
         # while shorter
         T = stream_length(self.lookahead, self.tail, received)
-        last = self._warm.get(max(self._warm)) if self._warm else None
-        warm = [self._warm.get(i, last) for i in idx]
+        solved = list(idx)
         if self.tail and hi == n + self.lookahead:  # frames after hi not seen yet: predicted
             step = min(2, len(frames) - 1)
             frames += extrapolate(self.cfg, frames[-1 - step], frames[-1], step, self.tail)
             slots += [slots[-1]] * self.tail
-            warm += [warm[-1]] * self.tail
+            solved += list(range(hi + 1, hi + 1 + self.tail))
+        # warm start: each frame as the last block solved it (a frame that was that block's
+        # predicted tail starts from its prediction), past its end the last frame it solved
+        last = self._warm.get(max(self._warm)) if self._warm else None
+        warm = [self._warm.get(i, last) for i in solved]
         res = self.driver.solve(frames, slots, T=T, before=self._held, warm=warm,
                                 before2=self._held2)
-        self._warm = {i: (res.X[j], res.theta[j]) for j, i in enumerate(idx)}
+        self._warm = {i: (res.X[j], res.theta[j]) for j, i in enumerate(solved)}
         out = []
         for m in range(n, n + count):
             j = m - n
