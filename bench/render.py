@@ -32,7 +32,7 @@ import cv2
 import numpy as np
 
 from jaxwarp.projection import focal_from_fov, stereographic_mesh, uniform_grid
-from jaxwarp.render import Renderer, invert_points
+from jaxwarp.render import Renderer, invert_points, warp_points
 
 
 # -- the previous path, verbatim (jaxwarp.render before the Renderer) --------------------------
@@ -169,8 +169,24 @@ def bump_mesh(height: int, width: int) -> np.ndarray:
 
 # -- measuring --------------------------------------------------------------------------------
 def exact_tables(mesh: np.ndarray, height: int, width: int) -> np.ndarray:
+    """F^-1 at every pixel centre by Newton to 1e-6 cells, minus 1/2. Newton from s = 2 o - F(o)
+    can cycle between two cells across a sharp kink of F; a pixel it leaves more than 1e-4 px
+    off is solved again from each neighbour's answer in turn, keeping the closest."""
     centres = np.stack(np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5), axis=-1)
-    return invert_points(mesh, height, width, centres, tol=1e-6, max_iter=50) - 0.5
+    s = invert_points(mesh, height, width, centres, tol=1e-6, max_iter=50)
+    miss = np.abs(warp_points(mesh, height, width, s) - centres).max(axis=-1)
+    for shift in [(0, 1), (0, -1), (1, 0), (-1, 0), (0, 2), (0, -2), (2, 0), (-2, 0)]:
+        bad = miss > 1e-4
+        if not bad.any():
+            break
+        start = np.roll(s, shift, axis=(0, 1)) + centres - np.roll(centres, shift, axis=(0, 1))
+        new = invert_points(mesh, height, width, centres[bad], init=start[bad], tol=1e-6, max_iter=50)
+        m_new = np.abs(warp_points(mesh, height, width, new) - centres[bad]).max(axis=-1)
+        better = m_new < miss[bad]
+        idx = np.flatnonzero(bad)[better]
+        s.reshape(-1, 2)[idx] = new[better]
+        miss.reshape(-1)[idx] = m_new[better]
+    return s - 0.5
 
 
 def decode_fixed(map1, map2) -> np.ndarray:

@@ -115,6 +115,7 @@ def _newton_uv(
     tol: float,
     max_iter: int,
     settle: float | np.ndarray = 0.0,
+    left: list | None = None,
 ) -> int:
     """Newton on F(u, v) = o in grid units (u = s_x / gx, v = s_y / gy), updating u, v in place.
 
@@ -125,7 +126,9 @@ def _newton_uv(
     8 cells. A point stops once its step is below `tol` grid units, or below `settle` (one value,
     or one per cell, indexed like the cells) while it stays in its cell: F is quadratic there, so
     the error after a step d is at most |DG| |T| |d|^2 / 2 (Eq. Newton's quadratic convergence),
-    which the caller keeps below `tol` by its choice of `settle`. Returns the iterations run.
+    which the caller keeps below `tol` by its choice of `settle`. Returns the iterations run;
+    `left`, when given, gets the indices of the points still moving after `max_iter` appended
+    (Newton can cycle between two cells across a strong kink of F).
     u, v, ox, oy: 1-D arrays of one float dtype.
     """
     cmax, rmax = float(cols - 2), float(rows - 2)
@@ -185,6 +188,8 @@ def _newton_uv(
         idx = np.flatnonzero(keep)
         active = idx if active is None else active[idx]
         ua, va, oxa, oya = ua[idx], va[idx], oxa[idx], oya[idx]
+    if left is not None:
+        left.append(np.arange(u.size) if active is None else active)
     return max_iter
 
 

@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 
 from ._bound import cell_tables, grid_corners, newton_constants, node_cell_bound
-from ._map import _check_mesh, _check_size, _coefficient_table, _newton_uv
+from ._map import _check_mesh, _check_size, _coefficient_table, _newton_uv, invert_points, warp_points
 
 __all__ = ["Renderer", "RenderStats", "inverse_maps", "remap_frame", "render_frame"]
 
@@ -196,8 +196,10 @@ class Renderer:
         else:
             u, v = (g.astype(np.float32) for g in _cold_start(m, plan, ox, oy, coef, tol))
         uf, vf = u.reshape(-1), v.reshape(-1)
+        left: list = []
         it = _newton_uv(coef, plan.rows, plan.cols, uf, vf, ox.reshape(-1), oy.reshape(-1), tol, 30,
-                        settle)
+                        settle, left)
+        _rescue(m, plan, uf, vf, ox.reshape(-1), oy.reshape(-1), left, tol)
         return u.astype(np.float64), v.astype(np.float64), it
 
     def _tables(self, mesh) -> tuple[_Plan, np.ndarray, np.ndarray]:
@@ -229,7 +231,7 @@ class Renderer:
             while flag.any() and level + 1 < len(plan.steps):
                 level += 1
                 u, v, delta, flag, ex, n_new, it, acc = _refine_level(
-                    plan, level, u, v, delta, flag, tables, coef, tol, settle, budget,
+                    plan, level, u, v, delta, flag, tables, m, coef, tol, settle, budget,
                     self._warm(plan, level),
                 )
                 exact.append(ex)
@@ -242,7 +244,7 @@ class Renderer:
         if bounded and flag.any():
             if prev is not None and prev.shape != big.shape:
                 prev = None
-            pix, pix_it = _refine_pixels(plan, s, u, v, flag, coef, tol, settle, big, prev)
+            pix, pix_it = _refine_pixels(plan, s, u, v, flag, m, coef, tol, settle, big, prev)
         # Keep every level's grids: a coarser level reached now keeps the finer ones of before.
         if self._plan_prev == plan:
             exact += self._exact_prev[len(exact):]
@@ -316,8 +318,6 @@ def _settle(newton: np.ndarray, tol: float, gmin: float) -> np.ndarray:
 def _cold_start(m, plan: _Plan, ox, oy, coef, tol):
     """Level-0 start without a previous call: Newton on every 4th node from s = 2 o - F(o),
     whose displacement s - o is interpolated to all nodes."""
-    from ._map import warp_points
-
     ny, nx = ox.shape[0] - 1, ox.shape[1] - 1
     iy = np.unique(np.r_[np.arange(0, ny + 1, 4), ny])
     ix = np.unique(np.r_[np.arange(0, nx + 1, 4), nx])
@@ -350,7 +350,26 @@ def _hanging(flag: np.ndarray, shape: tuple) -> np.ndarray:
     return hang
 
 
-def _refine_level(plan, level, u, v, delta, flag, tables, coef, tol, settle, budget, warm):
+def _rescue(m, plan: _Plan, u, v, ox, oy, left: list, tol: float) -> int:
+    """The points `_newton_uv` left still moving (`left`): Newton can cycle between two cells
+    across a strong kink of F, and the error bounds assume solved points are exact. Each is solved
+    again in float64 from s = 2 o - F(o) (`invert_points`) and keeps whichever answer F maps
+    closer to its target o (pixels). u, v (grid units) are updated in place; returns the count."""
+    idx = np.concatenate(left) if left else np.zeros(0, np.intp)
+    if idx.size == 0:
+        return 0
+    o = np.stack([ox[idx], oy[idx]], axis=-1).astype(np.float64)
+    now = np.stack([u[idx] * plan.gx, v[idx] * plan.gy], axis=-1).astype(np.float64)
+    new = invert_points(m, plan.height, plan.width, o, tol=tol, max_iter=60)
+    miss_now = np.abs(warp_points(m, plan.height, plan.width, now) - o).max(axis=-1)
+    miss_new = np.abs(warp_points(m, plan.height, plan.width, new) - o).max(axis=-1)
+    better = miss_new < miss_now
+    u[idx[better]] = new[better, 0] / plan.gx
+    v[idx[better]] = new[better, 1] / plan.gy
+    return int(idx.size)
+
+
+def _refine_level(plan, level, u, v, delta, flag, tables, m, coef, tol, settle, budget, warm):
     """Level `level` from the one above: the node grids halved; new nodes of flagged cells solved
     by Newton and the others interpolated (the same bilinear function); bounds of the flagged
     cells' children. Hanging nodes (`_hanging`) keep the interpolant and their error, `delta` (px),
@@ -374,8 +393,10 @@ def _refine_level(plan, level, u, v, delta, flag, tables, coef, tol, settle, bud
     src = (uf, vf) if warm is None or warm[0].shape != uf.shape else warm
     uu = src[0].reshape(-1)[idx].astype(np.float32)
     vv = src[1].reshape(-1)[idx].astype(np.float32)
-    it = _newton_uv(coef, plan.rows, plan.cols, uu, vv, (ix * s).astype(np.float32),
-                    (iy * s).astype(np.float32), tol, 30, settle)
+    ox, oy = (ix * s).astype(np.float32), (iy * s).astype(np.float32)
+    left: list = []
+    it = _newton_uv(coef, plan.rows, plan.cols, uu, vv, ox, oy, tol, 30, settle, left)
+    _rescue(m, plan, uu, vv, ox, oy, left, tol)
     hang = _hanging(flag, uf.shape).reshape(-1)[idx]
     exact_u, exact_v = uf.copy(), vf.copy()  # every solved node exact: for the bounds' cell ranges
     exact_u.reshape(-1)[idx] = uu
@@ -401,7 +422,7 @@ def _refine_level(plan, level, u, v, delta, flag, tables, coef, tol, settle, bud
             float(np.max(b[~over], initial=0.0)))
 
 
-def _refine_pixels(plan, s, u, v, flag, coef, tol, settle, big, prev) -> tuple[int, int]:
+def _refine_pixels(plan, s, u, v, flag, m, coef, tol, settle, big, prev) -> tuple[int, int]:
     """Exact inverse at the pixels of flagged finest cells, by Newton from the last call's table
     `prev` (None: from the bilinear interpolant), written into the big table (offset s/2).
     Returns the pixels solved and Newton's iterations."""
@@ -421,7 +442,9 @@ def _refine_pixels(plan, s, u, v, flag, coef, tol, settle, big, prev) -> tuple[i
     start = np.take((prev.reshape(-1).view(np.complex64) if prev is not None else flat), pos)
     uu = (start.real + np.float32(0.5)) * np.float32(1.0 / plan.gx)
     vv = (start.imag + np.float32(0.5)) * np.float32(1.0 / plan.gy)
-    it = _newton_uv(coef, plan.rows, plan.cols, uu, vv, ox, oy, tol, 30, settle)
+    left: list = []
+    it = _newton_uv(coef, plan.rows, plan.cols, uu, vv, ox, oy, tol, 30, settle, left)
+    _rescue(m, plan, uu, vv, ox, oy, left, tol)
     out = np.empty(pos.size, np.complex64)
     out.real = uu * np.float32(plan.gx) - np.float32(0.5)
     out.imag = vv * np.float32(plan.gy) - np.float32(0.5)
