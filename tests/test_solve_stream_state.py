@@ -1,7 +1,7 @@
 """A streaming MeshSolver holds a bounded state: nothing grows with the stream.
 
 A camera pipeline runs the solver for hours; every per-frame container it keeps must stay about
-past + lookahead + 1 frames long.
+past + lookahead + tail + 1 frames long (the warm starts hold the predicted tail, `Config.tail`).
 """
 
 import pytest
@@ -38,7 +38,7 @@ def _sizes(st):
 @pytest.mark.parametrize("mode, past, lookahead", [("window", 2, 2), ("sequential", 0, 3)])
 def test_state_stays_bounded(mode, past, lookahead):
     st = MeshSolver(CFG, mode=mode, past=past, lookahead=lookahead)
-    bound = past + lookahead + 2
+    bound = past + lookahead + CFG.tail + 2
     emitted = []
     for t in range(N):
         emitted += [e.index for e in st.push(_frame(t))]
