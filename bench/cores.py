@@ -52,7 +52,7 @@ def _clip(n: int = 16):
 
 
 def _kernel(name: str):
-    """(warm-up, one timed step, steps): the step is repeated `steps` times after the warm-up."""
+    """(step, steps): the step runs once untimed (the warm-up), then `steps` times timed."""
     import numpy as np
 
     if name == "python":
@@ -60,14 +60,14 @@ def _kernel(name: str):
             s = 0
             for i in range(2_000_000):
                 s += i * i
-        return step, step, 16
+        return step, 16
     if name == "matmul":
         a = np.random.default_rng(0).standard_normal((192, 192), dtype=np.float32)
 
         def step():
             for _ in range(400):
                 a @ a
-        return step, step, 10
+        return step, 10
     if name == "stream":
         a = np.ones(16 << 20, np.float32)
         b = np.empty_like(a)
@@ -75,7 +75,7 @@ def _kernel(name: str):
         def step():
             for _ in range(20):
                 np.copyto(b, a)
-        return step, step, 16
+        return step, 16
     if name == "detect":
         from jaxwarp.perception import _models
 
@@ -85,7 +85,7 @@ def _kernel(name: str):
 
         def step():
             sess.run(None, {"input.1": x})
-        return step, step, 30
+        return step, 30
     if name == "remap":
         import cv2
 
@@ -97,7 +97,7 @@ def _kernel(name: str):
         def step():
             for _ in range(20):
                 cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        return step, step, 10
+        return step, 10
     if name == "encode":
         import av
 
@@ -113,7 +113,7 @@ def _kernel(name: str):
                 out.mux(st.encode(av.VideoFrame.from_ndarray(f, format="rgb24")))
             out.mux(st.encode())
             out.close()
-        return step, step, 6
+        return step, 6
     if name in ("solve", "worker"):
         import math
 
@@ -129,15 +129,15 @@ def _kernel(name: str):
                 jaxwarp.correct_video(video, focal, faces=faces, masks=masks)
             else:
                 jaxwarp.correct_video(video, focal)
-        return step, step, 2
+        return step, 2
     raise ValueError(f"unknown kernel {name!r}; choose from {', '.join(KERNELS)}")
 
 
 def child(name: str, core: int) -> None:
     """Run one kernel pinned to `core`: warm up, then print the timed steps' seconds as JSON."""
     os.sched_setaffinity(0, {core})
-    warm, step, steps = _kernel(name)
-    warm()
+    step, steps = _kernel(name)
+    step()
     t0 = time.perf_counter()
     for _ in range(steps):
         step()

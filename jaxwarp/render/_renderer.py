@@ -350,14 +350,14 @@ def _hanging(flag: np.ndarray, shape: tuple) -> np.ndarray:
     return hang
 
 
-def _rescue(m, plan: _Plan, u, v, ox, oy, left: list, tol: float) -> int:
+def _rescue(m, plan: _Plan, u, v, ox, oy, left: list, tol: float) -> None:
     """The points `_newton_uv` left still moving (`left`): Newton can cycle between two cells
     across a strong kink of F, and the error bounds assume solved points are exact. Each is solved
     again in float64 from s = 2 o - F(o) (`invert_points`) and keeps whichever answer F maps
-    closer to its target o (pixels). u, v (grid units) are updated in place; returns the count."""
-    idx = np.concatenate(left) if left else np.zeros(0, np.intp)
-    if idx.size == 0:
-        return 0
+    closer to its target o (pixels). u, v (grid units) are updated in place."""
+    if not left or left[0].size == 0:
+        return
+    idx = left[0]
     o = np.stack([ox[idx], oy[idx]], axis=-1).astype(np.float64)
     now = np.stack([u[idx] * plan.gx, v[idx] * plan.gy], axis=-1).astype(np.float64)
     new = invert_points(m, plan.height, plan.width, o, tol=tol, max_iter=60)
@@ -366,7 +366,6 @@ def _rescue(m, plan: _Plan, u, v, ox, oy, left: list, tol: float) -> int:
     better = miss_new < miss_now
     u[idx[better]] = new[better, 0] / plan.gx
     v[idx[better]] = new[better, 1] / plan.gy
-    return int(idx.size)
 
 
 def _refine_level(plan, level, u, v, delta, flag, tables, m, coef, tol, settle, budget, warm):

@@ -177,15 +177,9 @@ def extrapolate(cfg: Config, before: FrameData, last: FrameData, step: int,
             members.append(member)
             weights.append(w)
             centres.append(region_centre(member, last.stereo))
-        if not keep:
-            fd = dataclasses.replace(
-                last, face_ids=np.zeros(0, np.int64), face_boxes=np.zeros((0, 4)),
-                face_member=np.zeros((0, cfg.rows, cfg.cols)), face_weight=np.zeros(0),
-                face_centre=np.zeros((0, 2)))
-        else:
-            fd = dataclasses.replace(
-                last, face_ids=np.asarray(last.face_ids)[keep], face_boxes=np.stack(boxes),
-                face_member=np.stack(members), face_weight=np.array(weights),
-                face_centre=np.stack(centres))
-        out.append(fd)
+        out.append(dataclasses.replace(
+            last, face_ids=np.asarray(last.face_ids, np.int64)[keep],
+            face_boxes=np.reshape(boxes, (-1, 4)),
+            face_member=np.reshape(members, (-1, cfg.rows, cfg.cols)),
+            face_weight=np.array(weights, np.float64), face_centre=np.reshape(centres, (-1, 2))))
     return out
